@@ -1,0 +1,54 @@
+# The weld stack: `make run` runs the demo, `make test` runs the tests. Both set up first.
+#
+# make setup   create .venv (ROS 2 Jazzy from PyPI wheels + deps, pinned in requirements.txt)
+#              and build ros2_ws with colcon; seconds when nothing changed
+# make run     run the stack on its built-in demo (ARGS="..." passes options to weld_stack.py)
+# make test    run the whole test suite (PYTEST_ARGS="-k ..." to select)
+# make bench   run every bench/ program (NAME=perception to run bench/perception.py only)
+# make bags    regenerate bags/ bit for bit
+# make clean   remove .venv and the colcon build, install and log folders
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+WS := ros2_ws
+VENV_STAMP := $(VENV)/.requirements-installed
+BUILD_STAMP := $(WS)/install/.weld-stack-built
+WS_SOURCES := $(shell find $(WS)/src -type f \( -name '*.py' -o -name '*.msg' -o -name 'setup.cfg' \
+                -o -name 'package.xml' -o -name 'CMakeLists.txt' -o -path '*/config/*' \
+                -o -path '*/resource/*' \) -not -path '*/__pycache__/*' -not -path '*/test/*' 2>/dev/null)
+RUN := ./tools/env.sh
+
+.PHONY: setup run test bench bags clean
+
+setup: $(BUILD_STAMP)
+
+$(VENV_STAMP): requirements.txt tools/patch_ros_wheels.py
+	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-input -r requirements.txt
+	$(VENV)/bin/python tools/patch_ros_wheels.py
+	@touch $@
+
+# Package list or build-type changes need a clean build folder; new Python files only a rebuild.
+$(BUILD_STAMP): $(VENV_STAMP) $(WS_SOURCES)
+	$(RUN) --no-workspace colcon --log-base $(WS)/log build --symlink-install \
+	    --base-paths $(WS)/src --build-base $(WS)/build --install-base $(WS)/install \
+	    --event-handlers console_direct- --cmake-args -DBUILD_TESTING=OFF -Wno-dev
+	@touch $@
+
+run: setup
+	$(RUN) python weld_stack.py $(ARGS)
+
+test: setup
+	$(RUN) python -m pytest $(PYTEST_ARGS)
+
+bench: setup
+	@set -e; if [ -n "$(NAME)" ]; then progs=bench/$(NAME).py; else progs=$$(ls bench/*.py); fi; \
+	for p in $$progs; do test -f $$p || { echo "no such bench: $$p" >&2; exit 2; }; \
+	  echo "== $$p"; $(RUN) python $$p; done
+
+bags: setup
+	$(RUN) python -m weld_perception.make_bags --out bags
+
+clean:
+	rm -rf $(VENV) $(WS)/build $(WS)/install $(WS)/log

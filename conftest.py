@@ -1,0 +1,174 @@
+"""Test harness shared by every package's tests.
+
+- The whole run gets its own ROS_DOMAIN_ID (claimed with a lock file, so concurrent runs on one
+  machine never share one) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; every process a test
+  starts inherits them.
+- ``ros_context``: an rclpy Context private to one test, with a node in it.
+- ``spawn``: start a node or script as a separate process; stopped (SIGINT, then SIGKILL) after
+  the test, its output shown when the test fails.
+- ``wait_for_message``: the first message on a topic, received in a private context.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent
+_domain_lock = None
+
+
+def _claim_domain_id() -> int:
+    """Lock and return a ROS domain id in 20..99 that no other test run on this machine holds."""
+    global _domain_lock
+    start = os.getpid() % 80
+    for k in range(80):
+        domain = 20 + (start + k) % 80
+        handle = open(f'/tmp/weld_stack_ros_domain_{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _domain_lock = handle
+        return domain
+    raise RuntimeError('no free ROS_DOMAIN_ID in 20..99: 80 test runs at once?')
+
+
+def pytest_configure(config):
+    os.environ['ROS_DOMAIN_ID'] = str(_claim_domain_id())
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_STATIC_PEERS', None)
+
+
+def pytest_report_header(config):
+    return (f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}")
+
+
+class RosTestContext:
+    """A private rclpy context with one node and an executor to spin it."""
+
+    def __init__(self, name: str):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, predicate, timeout: float, step: float = 0.05) -> bool:
+        """Spin until predicate() is true or timeout [s] passes; return predicate()."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=step)
+        return bool(predicate())
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+@pytest.fixture
+def ros_context(request):
+    ctx = RosTestContext('test_' + request.node.name.split('[')[0][:40])
+    yield ctx
+    ctx.close()
+
+
+class Process:
+    """A child process started by a test; output goes to a log file."""
+
+    def __init__(self, args, log_path: pathlib.Path, env=None, cwd=None):
+        self.args = [str(a) for a in args]
+        self.log_path = log_path
+        self._log = open(log_path, 'wb')
+        self.popen = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT,
+                                      env=env, cwd=cwd or ROOT, start_new_session=True)
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def stop(self, sig=signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send sig, wait up to timeout [s], then SIGKILL the process group; return the code."""
+        if self.popen.poll() is None:
+            try:
+                self.popen.send_signal(sig)
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.popen.pid, signal.SIGKILL)
+                self.popen.wait(5)
+        self._log.close()
+        return self.popen.returncode
+
+
+@pytest.fixture
+def spawn(request, tmp_path):
+    """spawn(args..., env=None) starts a process; a leading 'ros2_ws:pkg/exe' runs a node."""
+    procs: list[Process] = []
+
+    def start(*args, env=None, cwd=None, name=None):
+        args = list(args)
+        if isinstance(args[0], str) and args[0].startswith('node:'):
+            pkg, exe = args[0][len('node:'):].split('/')
+            args[0] = ROOT / 'ros2_ws' / 'install' / pkg / 'lib' / pkg / exe
+            if not args[0].exists():
+                raise FileNotFoundError(f'no executable {exe} in package {pkg}: {args[0]}')
+            args.insert(0, sys.executable)
+        full_env = dict(os.environ, **(env or {}))
+        label = name or pathlib.Path(str(args[1] if args[0] == sys.executable else args[0])).stem
+        proc = Process(args, tmp_path / f'{label}-{len(procs)}.log', env=full_env, cwd=cwd)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        proc.stop()
+    if getattr(request.node, 'rep_call_failed', False):
+        for proc in procs:
+            sys.stderr.write(f'\n--- output of {proc.args}:\n{proc.output()[-4000:]}\n')
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if report.when == 'call':
+        item.rep_call_failed = report.failed
+
+
+@pytest.fixture
+def wait_for_message(ros_context):
+    """wait_for_message(topic, msg_type, qos, timeout=10.0) -> the first message, or None."""
+    from weld_msgs.qos import qos_for
+
+    def wait(topic, msg_type, qos=None, timeout: float = 10.0, predicate=None):
+        got = []
+
+        def on_msg(msg):
+            if predicate is None or predicate(msg):
+                got.append(msg)
+        sub = ros_context.node.create_subscription(msg_type, topic, on_msg,
+                                                   qos or qos_for(topic))
+        try:
+            ros_context.spin_until(lambda: bool(got), timeout)
+        finally:
+            ros_context.node.destroy_subscription(sub)
+        return got[0] if got else None
+
+    return wait

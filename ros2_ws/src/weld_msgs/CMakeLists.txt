@@ -1,0 +1,26 @@
+cmake_minimum_required(VERSION 3.8)
+project(weld_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(ament_cmake_python REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/SeamPath.msg"
+  "msg/JointPath.msg"
+  "msg/WeldTrajectory.msg"
+  "msg/TorchState.msg"
+  "msg/ExecutionState.msg"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs
+)
+
+# The topic and QoS contract (python/qos.py) is installed beside the generated Python
+# modules, as weld_msgs.qos, so every node imports it from the package that owns the types.
+install(FILES python/qos.py DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}")
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,1 @@
+"""Seam detection in camera images, camera calibration to the robot frame, camera and bag sources."""
