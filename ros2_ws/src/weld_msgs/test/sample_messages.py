@@ -18,9 +18,9 @@ def seam_path() -> SeamPath:
         header=header(), found=True, reason='',
         points=[Point(x=0.2, y=-0.05 + 0.01 * i, z=0.0) for i in range(11)],
         image_points=[Point32(x=640.0, y=100.0 + 80.0 * i, z=0.0) for i in range(11)],
-        gap_width=0.0015, gap_width_px=8.2, confidence=0.93,
+        gap_width=0.0015, gap_width_px=8.2, confidence=0.9375,
         orientation=SeamPath.ORIENTATION_VERTICAL, joint_type=SeamPath.JOINT_BUTT,
-        stability=2.5e-5, frames_used=7)
+        stability=0.0000152587890625, frames_used=7)
 
 
 def joint_path() -> JointPath:
@@ -50,7 +50,7 @@ def torch_state() -> TorchState:
 
 
 def execution_state() -> ExecutionState:
-    return ExecutionState(header=header(), state=ExecutionState.STATE_EXECUTING, progress=0.42,
+    return ExecutionState(header=header(), state=ExecutionState.STATE_EXECUTING, progress=0.375,
                           time_from_start=26.1, following_error=0.0021,
                           plan_stamp=Time(sec=1765700000, nanosec=1), reason='')
 

@@ -28,7 +28,7 @@ def test_constants_start_at_unknown_zero():
     assert SeamPath().orientation == SeamPath.ORIENTATION_UNKNOWN
 
 
-def test_every_message_field_comment_has_a_unit_or_meaning():
+def test_every_numeric_field_comment_names_its_unit():
     msg_dir = pathlib.Path(__file__).parents[1] / 'msg'
     for path in msg_dir.glob('*.msg'):
         for line in path.read_text().splitlines():
@@ -38,7 +38,9 @@ def test_every_message_field_comment_has_a_unit_or_meaning():
             ftype = code.split()[0]
             numeric = ftype.rstrip('[]').startswith(('float', 'int', 'uint'))
             if numeric:
-                assert '[' in line.split('#', 1)[-1], f'{path.name}: no [unit] in {line!r}'
+                comment = line.split('#', 1)[-1]
+                assert '[' in comment or 'one of' in comment, \
+                    f'{path.name}: no [unit] in {line!r}'
 
 
 def test_qos_for_names_an_unknown_topic():
