@@ -22,6 +22,13 @@ elif [ -f "$root/ros2_ws/install/setup.bash" ]; then
   # shellcheck disable=SC1091
   source "$root/ros2_ws/install/setup.bash"
   set -e
+  # Each package's executables (nodes and command-line tools such as weld-seam), as `ros2 run`
+  # would find them.
+  for bin_dir in "$root"/ros2_ws/install/*/lib/*/; do
+    case "$bin_dir" in */python3*) continue ;; esac
+    PATH="$bin_dir:$PATH"
+  done
+  export PATH
 fi
 export PYTHONUNBUFFERED=1
 exec "$@"
