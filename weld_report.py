@@ -1,0 +1,234 @@
+"""The report of one weld: what was planned, what the servos really did, how far the torch tip
+was from the seam, and when the arc was on. Writes summary.json and report.png.
+
+The executed error is the distance from each measured tool position (FK of the joint positions
+read back from the servos, /joint_states) to the ground-truth seam (/ground_truth/seam from the
+bag) raised to the contact-tip height, over the weld segment [weld_start_time, weld_end_time]
+of the executed trajectory. Without ground truth (a live camera) the detected seam stands in,
+and the summary says so.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+import numpy as np
+
+from weld_kinematics.arm_model import load_arm
+from weld_kinematics.kinematics import forward_position
+from weld_kinematics.path_metrics import (distance_to_polyline, path_length,
+                                          quantization_floor_rms)
+from weld_msgs.msg import ExecutionState
+
+EXECUTING_OR_AFTER = (ExecutionState.STATE_EXECUTING, ExecutionState.STATE_DONE)
+
+
+class ReportError(Exception):
+    """Not enough was recorded to report on the weld; the text says what is missing."""
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _seconds(duration) -> float:
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def _points(seam) -> np.ndarray:
+    return np.array([[p.x, p.y, p.z] for p in seam.points], dtype=float).reshape(-1, 3)
+
+
+def arc_length_coordinate(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Arc-length position [m] along the polyline (M, 3) of the closest point to each point."""
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    seg_len = np.linalg.norm(ab, axis=1)
+    start = np.concatenate([[0.0], np.cumsum(seg_len)[:-1]])
+    t = np.einsum('nij,ij->ni', points[:, None, :] - a[None], ab) / np.maximum(seg_len ** 2,
+                                                                               1e-30)
+    t = np.clip(t, 0.0, 1.0)
+    dist = np.linalg.norm(points[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2)
+    k = np.argmin(dist, axis=1)
+    return start[k] + t[np.arange(len(points)), k] * seg_len[k]
+
+
+def analyse(records, weld_seam, started_at_ns: int) -> dict:
+    """Everything the report shows, as arrays and numbers; raises ReportError when unable."""
+    arm = load_arm()
+    with records.lock:
+        execution = [e for e in records.execution if e[0] >= started_at_ns]
+        joints = list(records.joint_states)
+        torch = list(records.torch)
+        trajectories = dict(records.trajectories)
+        ground_truth = records.ground_truth
+        seam_image = records.seam_image
+    running = [e for e in execution if e[1] in EXECUTING_OR_AFTER]
+    if not running:
+        raise ReportError('the driver never reported executing a trajectory')
+    plan_stamp = running[0][4]
+    plan = trajectories.get(plan_stamp)
+    if plan is None:
+        raise ReportError('the executed trajectory was not received by the monitor')
+    executing = np.array([(e[0], e[2]) for e in running
+                          if e[4] == plan_stamp and e[1] == ExecutionState.STATE_EXECUTING])
+    if len(executing) < 2:
+        raise ReportError('too few execution-state messages to place the joint states in time')
+
+    # Joint states -> time from trajectory start, through the driver's execution states.
+    js_t = np.array([j[0] for j in joints], dtype=float)
+    js_q = np.array([j[1][:3] for j in joints], dtype=float).reshape(-1, 3)
+    inside = (js_t >= executing[0, 0]) & (js_t <= executing[-1, 0])
+    js_t, js_q = js_t[inside], js_q[inside]
+    tfs = np.interp(js_t, executing[:, 0].astype(float), executing[:, 1])
+    weld = (tfs >= plan.weld_start_time) & (tfs <= plan.weld_end_time)
+    if weld.sum() < 10:
+        raise ReportError(f'only {int(weld.sum())} joint states inside the weld segment')
+    tool = forward_position(arm, js_q)
+
+    planned_t = np.array([_seconds(p.time_from_start) for p in plan.trajectory.points])
+    planned_q = np.array([list(p.positions)[:3] for p in plan.trajectory.points])
+    planned_tool = forward_position(arm, planned_q)
+    planned_weld = (planned_t >= plan.weld_start_time) & (planned_t <= plan.weld_end_time)
+
+    if ground_truth is not None and ground_truth.found and len(ground_truth.points) >= 2:
+        reference = _points(ground_truth) + [0.0, 0.0, arm.contact_tip_to_work]
+        reference_name = 'ground truth'
+    else:
+        reference = _points(weld_seam) + [0.0, 0.0, arm.contact_tip_to_work]
+        reference_name = 'detected seam (no ground truth)'
+    error = distance_to_polyline(tool[weld], reference)
+    along = arc_length_coordinate(tool[weld], reference)
+    speed = float(np.polyfit((js_t[weld] - js_t[weld][0]) * 1e-9, along, 1)[0])
+
+    arc_on_s = 0.0
+    for (t0, _, on), (t1, _, _) in zip(torch, torch[1:] + [(torch[-1][0], 0, False)]):
+        if on and t0 >= started_at_ns:
+            arc_on_s += (t1 - t0) * 1e-9
+    floor = quantization_floor_rms(arm, planned_q[planned_weld], planned_tool[planned_weld])
+    detected = _points(weld_seam)
+    detection_error = (distance_to_polyline(detected, _points(ground_truth))
+                       if reference_name == 'ground truth' else np.zeros(1))
+    return {
+        'arm': arm, 'plan': plan, 'reference': reference, 'reference_name': reference_name,
+        'tool': tool, 'tfs': tfs, 'weld': weld, 'js_q': js_q, 'error': error, 'along': along,
+        'planned_tool': planned_tool, 'planned_weld': planned_weld, 'planned_t': planned_t,
+        'torch': torch, 'executing': executing, 'seam_image': seam_image, 'detected': detected,
+        'summary': {
+            'seam_length_mm': round(plan.seam_length * 1e3, 3),
+            'planned_travel_speed_mm_s': round(plan.travel_speed * 1e3, 4),
+            'achieved_travel_speed_mm_s': round(speed * 1e3, 4),
+            'arc_on_s': round(arc_on_s, 3),
+            'planned_arc_on_s': round(plan.arc_off_time - plan.arc_on_time, 3),
+            'executed_rms_mm': round(float(np.sqrt(np.mean(error ** 2))) * 1e3, 4),
+            'executed_max_mm': round(float(np.max(error)) * 1e3, 4),
+            'quantization_floor_rms_mm': round(floor * 1e3, 4),
+            'detection_rms_mm': round(float(np.sqrt(np.mean(detection_error ** 2))) * 1e3, 4),
+            'reference': reference_name,
+            'weld_samples': int(weld.sum()),
+            'solver_note': plan.note,
+        },
+    }
+
+
+def _image_array(msg) -> np.ndarray | None:
+    if msg is None:
+        return None
+    channels = {'mono8': 1, 'bgr8': 3, 'rgb8': 3}.get(msg.encoding)
+    if channels is None:
+        return None
+    img = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
+    img = img[:, :msg.width * channels].reshape(msg.height, msg.width, channels)
+    if msg.encoding == 'bgr8':
+        img = img[..., ::-1]
+    return img.squeeze()
+
+
+def write_figure(result: dict, path: pathlib.Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, 2, figsize=(14, 10))
+    ax = axes[0, 0]
+    img = _image_array(result['seam_image'])
+    if img is not None:
+        ax.imshow(img, cmap='gray' if img.ndim == 2 else None)
+        ax.set_title('camera image and detected seam (/weld/seam_image)')
+    else:
+        ax.text(0.5, 0.5, 'no annotated image received', ha='center')
+    ax.axis('off')
+
+    ax = axes[0, 1]
+    ref, tool, weld = result['reference'], result['tool'], result['weld']
+    pt, pw = result['planned_tool'], result['planned_weld']
+    ax.plot(ref[:, 1] * 1e3, ref[:, 0] * 1e3, 'k-', lw=3, alpha=0.3,
+            label=result['reference_name'])
+    ax.plot(pt[:, 1] * 1e3, pt[:, 0] * 1e3, 'b--', lw=1, label='planned (whole trajectory)')
+    ax.plot(tool[weld, 1] * 1e3, tool[weld, 0] * 1e3, 'r.', ms=2,
+            label='executed (FK of measured joints)')
+    ax.set_xlabel('base_link y [mm]')
+    ax.set_ylabel('base_link x [mm]')
+    ax.invert_xaxis()
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.legend(loc='best', fontsize=8)
+    ax.set_title('tool path in base_link (seen from above)')
+
+    ax = axes[1, 0]
+    s = result['summary']
+    order = np.argsort(result['along'])
+    ax.plot(result['along'][order] * 1e3, result['error'][order] * 1e3, 'r-', lw=0.8)
+    ax.axhline(s['executed_rms_mm'], color='r', ls=':', label=f"RMS {s['executed_rms_mm']} mm")
+    ax.axhline(s['quantization_floor_rms_mm'], color='g', ls='--',
+               label=f"servo resolution floor {s['quantization_floor_rms_mm']} mm")
+    ax.set_xlabel('position along the seam [mm]')
+    ax.set_ylabel('distance of the torch tip from the seam [mm]')
+    ax.legend(fontsize=8)
+    ax.set_title(f"executed error vs {result['reference_name']}")
+
+    ax = axes[1, 1]
+    plan = result['plan']
+    names = list(plan.trajectory.joint_names) or ['q1', 'q2', 'q3']
+    for k in range(3):
+        line, = ax.plot(result['planned_t'], np.array([list(p.positions)[k] for p in
+                                                       plan.trajectory.points]), lw=0.8,
+                        ls='--')
+        ax.plot(result['tfs'], result['js_q'][:, k], color=line.get_color(), lw=1.5,
+                label=f'{names[k]} measured')
+    ax.axvspan(plan.arc_on_time, plan.arc_off_time, color='orange', alpha=0.2,
+               label='arc on (planned)')
+    ax.set_xlabel('time from trajectory start [s]')
+    ax.set_ylabel('joint angle [rad] (dashed: planned)')
+    ax.legend(fontsize=8)
+    ax.set_title(f"joints and arc; arc on {s['arc_on_s']} s")
+    fig.suptitle(f"weld report: seam {s['seam_length_mm']} mm at "
+                 f"{s['achieved_travel_speed_mm_s']} mm/s, executed RMS {s['executed_rms_mm']} "
+                 f"mm, max {s['executed_max_mm']} mm")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def write_report(records, weld_seam, out_dir: pathlib.Path, started_at_ns: int) -> dict:
+    """Analyse the recorded weld, write summary.json and report.png into out_dir."""
+    result = analyse(records, weld_seam, started_at_ns)
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / 'summary.json').write_text(json.dumps(result['summary'], indent=2) + '\n')
+    write_figure(result, out_dir / 'report.png')
+    return result['summary']
+
+
+def format_summary(summary: dict) -> str:
+    return '\n'.join([
+        'weld summary',
+        f"  seam length          {summary['seam_length_mm']:.1f} mm",
+        f"  travel speed         {summary['achieved_travel_speed_mm_s']:.3f} mm/s achieved, "
+        f"{summary['planned_travel_speed_mm_s']:.3f} mm/s planned",
+        f"  arc on               {summary['arc_on_s']:.2f} s "
+        f"(planned {summary['planned_arc_on_s']:.2f} s)",
+        f"  tool-path error      RMS {summary['executed_rms_mm']:.3f} mm, "
+        f"max {summary['executed_max_mm']:.3f} mm vs {summary['reference']}",
+        f"  servo resolution     RMS floor {summary['quantization_floor_rms_mm']:.3f} mm",
+        f"  seam detection       RMS {summary['detection_rms_mm']:.3f} mm vs ground truth",
+    ])
