@@ -1,0 +1,149 @@
+#!/usr/bin/env python3
+"""End-to-end benchmark over DDS between processes.
+
+1. Latency: the bag player (restamping each 1280x1024 frame at publication), seam_detector,
+   anfis_ik and trajectory_planner run as separate processes; this program measures, for each
+   WeldTrajectory, now minus its header stamp (the stamp of the camera frame it came from), over
+   many frames. Baseline in the same run: the latency of the raw camera image itself to this
+   process (the DDS transport alone).
+2. Executed-path error: the whole demo (weld_stack.py) on the same bag, read from its report.
+
+Last line: one JSON object with latency_p50_ms, latency_p99_ms, executed_rms_mm,
+executed_max_mm, quantization_floor_rms_mm and more.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import weld_stack  # noqa: E402
+
+
+def measure_latency(bag: pathlib.Path, frames: int, timeout: float) -> dict:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Image
+    from weld_msgs import qos
+    from weld_msgs.msg import WeldTrajectory
+
+    args = weld_stack.parse_args(['--bag', str(bag), '--only',
+                                  'bag_player,seam_detector,anfis_ik,trajectory_planner'])
+    run_dir = pathlib.Path(tempfile.mkdtemp(prefix='bench_e2e_'))
+    graph = weld_stack.build_graph(args, run_dir)
+    children = [weld_stack.Child(spec, weld_stack.node_command(spec, None, ov), run_dir)
+                for spec, ov in graph]
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bench_end_to_end', context=context)
+    plan_lat, image_lat = [], []
+    lock = threading.Lock()
+
+    def age_ms(stamp) -> float:
+        now = node.get_clock().now().nanoseconds
+        return (now - (stamp.sec * 1_000_000_000 + stamp.nanosec)) * 1e-6
+
+    def on_plan(msg):
+        with lock:
+            plan_lat.append(age_ms(msg.header.stamp))
+
+    def on_image(msg):
+        with lock:
+            image_lat.append(age_ms(msg.header.stamp))
+
+    node.create_subscription(WeldTrajectory, qos.TRAJECTORY, on_plan,
+                             rclpy.qos.QoSProfile(depth=50))
+    node.create_subscription(Image, qos.IMAGE_RAW, on_image, qos.qos_for(qos.IMAGE_RAW))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    warmup = 10
+    try:
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            with lock:
+                if len(plan_lat) >= frames + warmup:
+                    break
+            dead = next((c for c in children if not c.alive()), None)
+            if dead is not None:
+                raise RuntimeError(f'{dead.spec.name} died:\n{dead.tail()}')
+    finally:
+        for child in reversed(children):
+            child.stop(timeout=5.0)
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+    plans = np.array(plan_lat[warmup:])
+    images = np.array(image_lat[warmup:])
+    if len(plans) < 10:
+        raise RuntimeError(f'only {len(plans)} trajectories in {timeout} s')
+    return {
+        'frames': int(len(plans)),
+        'latency_p50_ms': round(float(np.percentile(plans, 50)), 2),
+        'latency_p99_ms': round(float(np.percentile(plans, 99)), 2),
+        'latency_max_ms': round(float(np.max(plans)), 2),
+        'baseline_image_p50_ms': round(float(np.percentile(images, 50)), 2),
+        'baseline_image_p99_ms': round(float(np.percentile(images, 99)), 2),
+        'ratio_p50_vs_image_transport': round(float(np.percentile(plans, 50)
+                                                    / max(np.percentile(images, 50), 1e-3)), 2),
+    }
+
+
+def measure_weld(bag: pathlib.Path) -> dict:
+    out = pathlib.Path(tempfile.mkdtemp(prefix='bench_e2e_report_'))
+    t0 = time.monotonic()
+    result = subprocess.run([sys.executable, str(ROOT / 'weld_stack.py'), '--bag', str(bag),
+                             '--report', str(out)], capture_output=True, text=True, cwd=ROOT)
+    if result.returncode != 0:
+        raise RuntimeError(f'demo failed ({result.returncode}):\n{result.stdout[-2000:]}'
+                           f'{result.stderr[-2000:]}')
+    summary = json.loads((out / 'summary.json').read_text())
+    summary['demo_wall_s'] = round(time.monotonic() - t0, 1)
+    return summary
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--bag', type=pathlib.Path, default=weld_stack.DEFAULT_BAG)
+    parser.add_argument('--frames', type=int, default=300,
+                        help='trajectories to time after a warm-up of 10')
+    parser.add_argument('--timeout', type=float, default=60.0, help='[s] for the latency part')
+    args = parser.parse_args()
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', str(40 + os.getpid() % 40))
+    latency = measure_latency(args.bag, args.frames, args.timeout)
+    print(f'latency camera frame -> WeldTrajectory: p50 {latency["latency_p50_ms"]} ms, '
+          f'p99 {latency["latency_p99_ms"]} ms over {latency["frames"]} frames '
+          f'(image transport alone p50 {latency["baseline_image_p50_ms"]} ms)', flush=True)
+    weld = measure_weld(args.bag)
+    print(f'executed: RMS {weld["executed_rms_mm"]} mm, max {weld["executed_max_mm"]} mm, '
+          f'servo floor {weld["quantization_floor_rms_mm"]} mm', flush=True)
+    floor = weld['quantization_floor_rms_mm']
+    out = {
+        'bench': 'end_to_end', 'bag': args.bag.name, **latency,
+        'executed_rms_mm': weld['executed_rms_mm'], 'executed_max_mm': weld['executed_max_mm'],
+        'quantization_floor_rms_mm': floor,
+        'executed_rms_vs_floor': round(weld['executed_rms_mm'] / floor, 3) if floor else None,
+        'detection_rms_mm': weld['detection_rms_mm'],
+        'achieved_travel_speed_mm_s': weld['achieved_travel_speed_mm_s'],
+        'planned_travel_speed_mm_s': weld['planned_travel_speed_mm_s'],
+        'demo_wall_s': weld['demo_wall_s'],
+    }
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
