@@ -184,28 +184,27 @@ def inverse_position(arm: ArmModel, p: np.ndarray, elbow: str | None = None) -> 
     in_limits = within_limits(arm, q)
     elbow_clear = elbow_height(arm, q) > arm.plate_surface_z
     success = reachable & ~singular & in_limits & elbow_clear
-    reasons = []
-    for i in range(len(p)):
-        if success[i]:
-            reasons.append('')
-            continue
+    # Only failed points get a text: a Python loop over every point would cost more than the
+    # vectorised solution itself.
+    reasons = [''] * len(p)
+    for i in np.flatnonzero(~success):
         where = f'point {i} ({x[i]:.4f}, {y[i]:.4f}, {z[i]:.4f}) m'
         if not finite[i]:
-            reasons.append(f'{where}: not a finite position')
+            reasons[i] = f'{where}: not a finite position'
         elif not reachable[i]:
             dist = np.hypot(rho[i], h[i])
-            reasons.append(f'{where}: out of reach ({dist:.4f} m from the shoulder, reach '
-                           f'{abs(arm.a2 - arm.a3):.4f}..{arm.a2 + arm.a3:.4f} m)')
+            reasons[i] = (f'{where}: out of reach ({dist:.4f} m from the shoulder, reach '
+                          f'{abs(arm.a2 - arm.a3):.4f}..{arm.a2 + arm.a3:.4f} m)')
         elif singular[i]:
-            reasons.append(f'{where}: at a singularity (arm stretched, folded, or over the base)')
+            reasons[i] = f'{where}: at a singularity (arm stretched, folded, or over the base)'
         elif not in_limits[i]:
             bad = [f'{j.name}={q[i, k]:.4f} rad not in [{j.min_position}, {j.max_position}]'
                    for k, j in enumerate(arm.joints)
                    if not j.min_position <= q[i, k] <= j.max_position]
-            reasons.append(f'{where}: outside joint limits: {", ".join(bad)}')
+            reasons[i] = f'{where}: outside joint limits: {", ".join(bad)}'
         else:
-            reasons.append(f'{where}: elbow below the plate surface '
-                           f'({elbow_height(arm, q[i]):.4f} m)')
+            reasons[i] = (f'{where}: elbow below the plate surface '
+                          f'({elbow_height(arm, q[i]):.4f} m)')
     q = np.where(reachable[:, None], q, np.nan)
     residual = np.where(reachable, residual, np.nan)
     return IKResult(q=q, success=success, residual=residual, reason=reasons)
