@@ -21,6 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'trajectory_planner = weld_kinematics.trajectory_planner_node:main',
         ],
     },
 )

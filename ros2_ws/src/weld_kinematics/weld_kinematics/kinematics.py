@@ -231,3 +231,29 @@ def refine_dls(arm: ArmModel, q: np.ndarray, p: np.ndarray, steps: int,
         jjt = jac @ np.swapaxes(jac, -1, -2) + eye
         q += np.einsum('nji,nj->ni', jac, np.linalg.solve(jjt, err[..., None])[..., 0])
     return q
+
+
+def _quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions (..., 4) stored x, y, z, w."""
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
+
+
+def tool_quaternion(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """Orientation of tool0 in base_link as unit quaternions (..., 4), x, y, z, w order.
+
+    The rotation of forward_transform, Rz(theta1) Rx(pi/2) Rz(theta2 + theta3), composed
+    directly (as geometry_msgs/Quaternion wants it), without building matrices.
+    """
+    q = np.asarray(q, dtype=float)
+    half1 = 0.5 * q[..., 0]
+    half23 = 0.5 * (q[..., 1] + q[..., 2])
+    zeros = np.zeros_like(half1)
+    yaw = np.stack([zeros, zeros, np.sin(half1), np.cos(half1)], axis=-1)
+    pitch = np.stack([zeros, zeros, np.sin(half23), np.cos(half23)], axis=-1)
+    tilt = np.array([np.sin(np.pi / 4), 0.0, 0.0, np.cos(np.pi / 4)])
+    return _quaternion_product(_quaternion_product(yaw, tilt), pitch)
