@@ -14,6 +14,7 @@ VENV := .venv
 WS := ros2_ws
 VENV_STAMP := $(VENV)/.requirements-installed
 BUILD_STAMP := $(WS)/install/.weld-stack-built
+BENCH_STAMP := $(VENV)/.bench-requirements-installed
 WS_SOURCES := $(shell find $(WS)/src -type f \( -name '*.py' -o -name '*.msg' -o -name 'setup.cfg' \
                 -o -name 'package.xml' -o -name 'CMakeLists.txt' -o -path '*/config/*' \
                 -o -path '*/resource/*' \) -not -path '*/__pycache__/*' -not -path '*/test/*' 2>/dev/null)
@@ -42,7 +43,13 @@ run: setup
 test: setup
 	$(RUN) python -m pytest $(PYTEST_ARGS)
 
-bench: setup
+# Bench-only baselines (e.g. Robotics Toolbox), constrained by the stack's pins.
+$(BENCH_STAMP): bench/requirements.txt $(VENV_STAMP)
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-input \
+	    -r bench/requirements.txt -c requirements.txt
+	@touch $@
+
+bench: setup $(BENCH_STAMP)
 	@set -e; if [ -n "$(NAME)" ]; then progs=bench/$(NAME).py; else progs=$$(ls bench/*.py); fi; \
 	for p in $$progs; do test -f $$p || { echo "no such bench: $$p" >&2; exit 2; }; \
 	  echo "== $$p"; $(RUN) python $$p; done

@@ -37,6 +37,7 @@ from weld_kinematics.arm_model import ArmModel, load_arm
 from weld_kinematics.errors import KinematicsError, PlannerConfigError, PlanningError
 from weld_kinematics.kinematics import tool_quaternion
 from weld_kinematics.trajectory_planner import PARAMETERS, PlannerConfig, WeldPlan, plan_weld
+from weld_kinematics.trajectory_wire import encode_weld_trajectory
 
 NODE_NAME = 'trajectory_planner'
 
@@ -88,7 +89,11 @@ def _durations(times: np.ndarray) -> list[Duration]:
 
 
 def plan_to_message(plan: WeldPlan, arm: ArmModel, header) -> WeldTrajectory:
-    """The WeldTrajectory of a plan, stamped with header (the JointPath's)."""
+    """The WeldTrajectory of a plan, stamped with header (the JointPath's), field by field.
+
+    The node publishes trajectory_wire.encode_weld_trajectory() instead (same bytes, ~100x
+    faster); this is the reference that encoding is tested against.
+    """
     msg = WeldTrajectory()
     msg.header = header
     traj = JointTrajectory()
@@ -226,7 +231,10 @@ class TrajectoryPlannerNode(Node):
         header = msg.header
         if not header.frame_id:
             header.frame_id = 'base_link'
-        self._trajectory_pub.publish(plan_to_message(plan, self.arm, header))
+        # Serialised with numpy (trajectory_wire): the same bytes rclpy would make from
+        # plan_to_message(), in well under a millisecond instead of tens.
+        self._trajectory_pub.publish(encode_weld_trajectory(
+            plan, self.arm.joint_names, header.stamp.sec, header.stamp.nanosec, header.frame_id))
         self._last_plan_ms = (time.perf_counter() - started) * 1e3
         self._path_pub.publish(plan_to_path(plan, self.arm, header,
                                             self.get_parameter('tool_path_spacing').value))
