@@ -5,7 +5,9 @@ import pytest
 
 from weld_kinematics.arm_model import ArmFileError, arm_from_dict, load_arm
 from weld_kinematics.kinematics import (elbow_height, forward_position, forward_transform,
-                                        inverse_position, jacobian, manipulability, refine_dls)
+                                        inverse_position, jacobian, manipulability,
+                                        near_singularity, reach_margin, refine_dls,
+                                        tool_quaternion, within_limits)
 
 import yaml
 
@@ -27,8 +29,6 @@ def test_fk_of_ik_returns_the_target(arm, elbow):
     # Targets over the reachable shell above the table, not only the workspace.
     q_true = np.stack([rng.uniform(-1.2, 1.2, 3000), rng.uniform(0.0, 1.5, 3000),
                        rng.uniform(-2.5, -0.2, 3000)], axis=-1)
-    if elbow == 'down':
-        q_true[:, 1] -= 0.0
     p = forward_position(arm, q_true)
     result = inverse_position(arm, p, elbow=elbow)
     ok = ~np.isnan(result.q[:, 0])
@@ -110,3 +110,67 @@ def test_bad_arm_file_names_the_value(tmp_path, arm):
         arm_from_dict(data)
     with pytest.raises(ArmFileError, match='cannot read arm file'):
         load_arm(tmp_path / 'missing.yaml')
+
+
+def test_the_two_branches_mirror_each_other_and_up_has_the_higher_elbow(arm):
+    p = workspace_points(arm, 1000, seed=4)
+    up = inverse_position(arm, p, elbow='up')
+    down = inverse_position(arm, p, elbow='down')
+    assert np.allclose(down.q[:, 2], -up.q[:, 2])
+    assert np.allclose(forward_position(arm, down.q), p, atol=1e-12)
+    assert np.all(elbow_height(arm, up.q) > elbow_height(arm, down.q))
+    # On this arm the elbow-down solutions of the plate area are outside the elbow limits (or
+    # put the elbow into the plate): only the configured branch is usable, and IK says why.
+    assert not down.success.any()
+    assert all(('outside joint limits' in r) or ('elbow below' in r) for r in down.reason)
+
+
+def test_singularities_are_found_and_refused(arm):
+    stretched = np.array([0.3, 0.4, 0.0])
+    folded = np.array([0.0, 0.5, -np.pi])
+    over_base = inverse_position(arm, [[0.0, 0.0, 0.25]])
+    assert near_singularity(arm, np.stack([stretched, folded])).all()
+    assert not near_singularity(arm, inverse_position(arm, workspace_points(arm, 500)).q).any()
+    assert np.allclose(manipulability(arm, np.stack([stretched, folded])), 0.0, atol=1e-12)
+    assert not over_base.success[0] and 'singularity' in over_base.reason[0]
+    assert reach_margin(arm, forward_position(arm, stretched)) == pytest.approx(0.0, abs=1e-12)
+    assert np.all(reach_margin(arm, workspace_points(arm, 500)) > 0.03)
+
+
+def test_within_limits_names_every_joint(arm):
+    inside = arm.home_position
+    assert within_limits(arm, inside)
+    for k in range(3):
+        q = inside.copy()
+        q[k] = arm.upper_limits[k] + 0.01
+        assert not within_limits(arm, q)
+
+
+def test_tool_quaternion_is_the_rotation_of_forward_transform(arm):
+    q = np.random.default_rng(5).uniform(-1.5, 1.5, (200, 3))
+    x, y, z, w = np.moveaxis(tool_quaternion(arm, q), -1, 0)
+    rot = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                             -1),
+                    np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                             -1),
+                    np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+                             -1)], -2)
+    assert np.allclose(rot, forward_transform(arm, q)[:, :3, :3], atol=1e-12)
+    assert np.allclose(np.linalg.norm(tool_quaternion(arm, q), axis=-1), 1.0)
+
+
+def test_default_arm_limits_fit_the_servo_position_range(arm):
+    """Every joint's range maps into 0..4095 ticks (XM430 position mode, no wrap-around)."""
+    for j in arm.joints:
+        ticks = [j.zero_offset_ticks + j.direction * v / arm.rad_per_tick
+                 for v in (j.min_position, j.max_position)]
+        assert 0 <= min(ticks) and max(ticks) <= arm.ticks_per_revolution - 1, j.name
+        assert j.max_velocity <= 4.8   # XM430-W350 no-load speed at 12 V [rad/s]
+
+
+def test_default_arm_reaches_the_whole_workspace_and_home_is_clear(arm):
+    corners = np.array([[x, y, arm.torch_z] for x in arm.workspace_x for y in arm.workspace_y])
+    assert inverse_position(arm, corners).all_ok
+    home = forward_position(arm, arm.home_position)
+    assert home[2] > arm.torch_z + 0.1
+    assert elbow_height(arm, arm.home_position) > arm.plate_surface_z

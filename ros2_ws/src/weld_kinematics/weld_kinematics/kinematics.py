@@ -140,6 +140,17 @@ def manipulability(arm: ArmModel, q: np.ndarray) -> np.ndarray:
     return np.abs(arm.a2 * arm.a3 * r * np.sin(q[..., 2]))
 
 
+def near_singularity(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """True where q (..., 3) is at or near a singularity of the position Jacobian, shape (...,).
+
+    det J = a2 a3 r sin(theta3) (see manipulability): the arm stretched or folded
+    (|sin theta3| < SINGULAR_SIN_THETA3) or the tip over the base axis (r < SINGULAR_RHO [m]).
+    """
+    q = np.asarray(q, dtype=float)
+    r = arm.a2 * np.cos(q[..., 1]) + arm.a3 * np.cos(q[..., 1] + q[..., 2])
+    return (np.abs(np.sin(q[..., 2])) < SINGULAR_SIN_THETA3) | (np.abs(r) < SINGULAR_RHO)
+
+
 def within_limits(arm: ArmModel, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """True where every joint angle of q (..., 3) lies inside the arm's limits, shape (...,)."""
     q = np.asarray(q, dtype=float)
@@ -180,7 +191,7 @@ def inverse_position(arm: ArmModel, p: np.ndarray, elbow: str | None = None) -> 
 
     finite = np.all(np.isfinite(p), axis=-1)
     reachable = finite & (np.abs(c3) <= 1.0 + 1e-12)
-    singular = (np.abs(np.sin(t3)) < SINGULAR_SIN_THETA3) | (rho < SINGULAR_RHO)
+    singular = near_singularity(arm, q)
     in_limits = within_limits(arm, q)
     elbow_clear = elbow_height(arm, q) > arm.plate_surface_z
     success = reachable & ~singular & in_limits & elbow_clear
