@@ -46,7 +46,10 @@ joints:
     max_velocity: 2.0
     max_acceleration: 8.0
 
-home_position: [0.0, 1.2, -1.8]   # [rad] torch tip about 0.2 m above the plates, clear of them
+# [rad] folded back: torch tip at (0.118, 0, 0.193) m, 0.19 m above the plates and, with the
+# whole arm, outside the camera's view (which at that height covers x >= 0.19 m), so the seam
+# is seen unobstructed while the arm waits.
+home_position: [0.0, 1.8, -2.5]
 
 # Elbow branch used everywhere (IK, ANFIS training, planner): 'up' keeps the elbow above the
 # table for every point of the workspace.

@@ -475,16 +475,15 @@ def plan_weld(arm: ArmModel, q_path: np.ndarray, config: PlannerConfig | None = 
             break
         # Joint speeds scale with the travel speed; accelerations at least with its square
         # root (ramps and corners: linearly; curvature: quadratically), so this converges.
-        limiting = (iv, 'velocity', arm.max_velocities) if rv >= ra \
+        scale = min(1.0 / rv if rv > 0 else math.inf, 1.0 / math.sqrt(ra) if ra > 0 else math.inf)
+        new_speed = speed * WELD_LIMIT_FRACTION * min(scale, 1.0)
+        (k, j), kind, limits = (iv, 'velocity', arm.max_velocities) if rv >= ra \
             else (ia, 'acceleration', arm.max_accelerations)
-        (k, j), kind, limits = limiting
-        p_k, i_k = seam.at(weld_arc_length(t[in_weld[k]:in_weld[k] + 1] - weld.start_time,
-                                           seam.length, speed, ramp))
-        new_speed = speed * WELD_LIMIT_FRACTION * min(1.0 / rv, 1.0 / math.sqrt(ra)) \
-            if ra > 0 else speed * WELD_LIMIT_FRACTION / rv
-        new_speed = min(new_speed, speed * WELD_LIMIT_FRACTION)
-        cause = (f'{arm.joints[j].name} {kind} limit {limits[j]} near seam point {int(seam.index[i_k[0]])} '
-                 f'({p_k[0, 0]:.4f}, {p_k[0, 1]:.4f}, {p_k[0, 2]:.4f}) m')
+        t_k = t[in_weld[k]:in_weld[k] + 1] - weld.start_time
+        p_k, i_k = seam.at(weld_arc_length(t_k, seam.length, speed, ramp))
+        cause = (f'{arm.joints[j].name} {kind} limit {limits[j]} near seam point '
+                 f'{int(seam.index[i_k[0]])} ({p_k[0, 0]:.4f}, {p_k[0, 1]:.4f}, '
+                 f'{p_k[0, 2]:.4f}) m')
         if new_speed < config.min_travel_speed:
             raise PlanningError(f'travel speed {requested:.5f} m/s needs more than the '
                                 f'{cause}; the feasible {new_speed:.5f} m/s is below '
