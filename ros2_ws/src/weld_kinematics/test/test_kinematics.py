@@ -55,7 +55,7 @@ def test_corrected_eq22_against_the_printed_one(arm):
     t3 = q[:, 2]
     printed = np.arctan2(h, rho) - np.arctan2(arm.a2 + arm.a3 * np.cos(t3), arm.a3 * np.sin(t3))
     wrong = forward_position(arm, np.stack([q[:, 0], printed, t3], axis=-1))
-    assert np.min(np.linalg.norm(wrong - p, axis=1)) > 0.01
+    assert np.min(np.linalg.norm(wrong - p, axis=1)) > 0.3   # 0.34..0.74 m off
     assert np.allclose(forward_position(arm, q), p, atol=1e-12)
 
 
