@@ -6,7 +6,10 @@ Baselines in the same run, on the same arm and the same points:
   ``fkine`` and ``jacob0``. Also a cross-check that our FK and Jacobian equal its.
 - A scalar loop: our own functions called once per point.
 Then the plan time of a 300 mm seam (1 mm spacing) at the default settings, its measured travel
-speed error, and the cost of turning the plan into a WeldTrajectory message and serialising it.
+speed error, and the cost of turning the plan into serialised WeldTrajectory bytes: field by
+field with rclpy (message objects, then serialize_message) against trajectory_wire's numpy
+encoding that the node publishes. Last, the JointPath -> WeldTrajectory latency through a real
+trajectory_planner process over DDS (publisher stamp to raw reception), at 30 Hz.
 
 The last line printed is one JSON object. Timings are medians of repeats on a shared, loaded
 2-core machine: expect noise of tens of percent.
@@ -16,7 +19,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import pathlib
+import shutil
+import signal
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -60,6 +69,79 @@ def seam_300mm(arm: ArmModel) -> np.ndarray:
     return start + np.linspace(0.0, 0.3, 301)[:, None] * direction
 
 
+def node_latency(arm: ArmModel, seam_q: np.ndarray, frames: int) -> dict[str, float | int]:
+    """JointPath -> WeldTrajectory latency [ms] through a real trajectory_planner process.
+
+    Publishes the seam's JointPath at 30 Hz, stamped at publication, with publish_unchanged so
+    every one is planned; receives the WeldTrajectory raw and reads its stamp without
+    deserialising the ~4400 points (trajectory_wire.stamp_of).
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from trajectory_msgs.msg import JointTrajectoryPoint
+    from weld_msgs.msg import JointPath, WeldTrajectory
+    from weld_msgs.qos import JOINT_PATH, TRAJECTORY, qos_for
+    from weld_kinematics.trajectory_wire import stamp_of
+
+    # The test harness's domain claim, so a concurrent test run never hears this one.
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+    from conftest import _claim_domain_id
+    env = dict(os.environ, ROS_DOMAIN_ID=str(_claim_domain_id()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    os.environ.update(env)
+    exe = shutil.which('trajectory_planner')
+    if exe is None:
+        return {'node_latency': 'not measured: trajectory_planner not on PATH (tools/env.sh)'}
+    proc = subprocess.Popen([sys.executable, exe, '--ros-args', '-p', 'publish_unchanged:=true',
+                             '--log-level', 'warn'], env=env, start_new_session=True)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bench_kinematics', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    latencies: list[float] = []
+
+    def on_raw(data: bytes) -> None:
+        sec, nsec = stamp_of(data)
+        latencies.append((node.get_clock().now().nanoseconds - (sec * 10 ** 9 + nsec)) * 1e-6)
+
+    try:
+        node.create_subscription(WeldTrajectory, TRAJECTORY, on_raw, qos_for(TRAJECTORY),
+                                 raw=True)
+        pub = node.create_publisher(JointPath, JOINT_PATH, qos_for(JOINT_PATH))
+        msg = JointPath(joint_names=arm.joint_names, solver='bench',
+                        points=[JointTrajectoryPoint(positions=r.tolist()) for r in seam_q])
+        deadline = time.monotonic() + 60.0
+        while not latencies and time.monotonic() < deadline:   # discovery and start-up
+            msg.header.stamp = node.get_clock().now().to_msg()
+            pub.publish(msg)
+            executor.spin_once(timeout_sec=0.5)
+        latencies.clear()
+        for _ in tqdm(range(frames), desc='node latency', leave=False, mininterval=1.0):
+            msg.header.stamp = node.get_clock().now().to_msg()
+            pub.publish(msg)
+            frame_end = time.monotonic() + 1.0 / 30.0
+            while time.monotonic() < frame_end:
+                executor.spin_once(timeout_sec=0.002)
+        drain = time.monotonic() + 0.5
+        while time.monotonic() < drain:
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+    lat = np.array(latencies)
+    if len(lat) == 0:
+        return {'node_latency': 'not measured: no WeldTrajectory received'}
+    return {'node_frames_sent': frames, 'node_frames_received': len(lat),
+            'node_latency_p50_ms': float(np.percentile(lat, 50)),
+            'node_latency_p99_ms': float(np.percentile(lat, 99))}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -68,6 +150,8 @@ def main() -> None:
     parser.add_argument('--baseline-points', type=int, default=1000,
                         help='points for ik_LM and the scalar loops (default 1000)')
     parser.add_argument('--repeats', type=int, default=5, help='repeats per timing')
+    parser.add_argument('--frames', type=int, default=90,
+                        help='JointPaths sent to the node process at 30 Hz (0: skip)')
     args = parser.parse_args()
 
     arm = load_arm()
@@ -171,6 +255,8 @@ def main() -> None:
                                              + out['message_serialize_ms']) / out['wire_encode_ms']
     except ImportError as exc:   # run outside the ROS environment
         out['message_build_ms'] = f'not measured: {exc}'
+    if args.frames:
+        out.update(node_latency(arm, seam_q, args.frames))
 
     for key, value in out.items():
         print(f'{key:36s} {value:.6g}' if isinstance(value, float) else f'{key:36s} {value}')
