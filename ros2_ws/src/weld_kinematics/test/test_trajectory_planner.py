@@ -138,6 +138,7 @@ def test_too_fast_a_travel_speed_is_lowered_to_a_feasible_one_and_said_so(arm):
     plan = plan_weld(arm, q, travel_speed=0.5)
     assert plan.requested_travel_speed == 0.5 and plan.travel_speed < 0.5
     assert 'lowered from 0.50000' in plan.note and 'limit' in plan.note
+    assert 'speed ramp' in plan.note   # on this arm the ramp's acceleration is what binds
     assert any(j.name in plan.note for j in arm.joints)
     assert np.all(np.abs(plan.velocities) <= arm.max_velocities)
     assert np.all(np.abs(plan.accelerations) <= arm.max_accelerations)
@@ -155,7 +156,7 @@ def test_a_slow_arm_lowers_the_speed_through_the_velocity_limit(arm, tmp_path):
     slow_file.write_text(yaml.safe_dump(data))
     slow = load_arm(slow_file)
     plan = plan_weld(slow, joint_path(slow, straight_seam(slow, 0.1)), travel_speed=0.02)
-    assert plan.travel_speed < 0.02 and 'velocity limit 0.02' in plan.note
+    assert plan.travel_speed < 0.02 and 'velocity limit 0.02 rad/s' in plan.note
     assert np.all(np.abs(plan.velocities) <= slow.max_velocities)
 
 

@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
@@ -16,12 +17,9 @@ from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, TOOL_PATH, TRAJECTORY, qos_fo
 
 from weld_kinematics.arm_model import load_arm
 from weld_kinematics.kinematics import forward_position, inverse_position
-from weld_kinematics.trajectory_planner import PARAMETERS
+from weld_kinematics.trajectory_planner import PARAMETERS, plan_weld
 from weld_kinematics.trajectory_planner_node import (NODE_PARAMETERS, TrajectoryPlannerNode,
                                                      plan_to_message, tool_path_indices)
-from weld_kinematics.trajectory_planner import plan_weld
-
-import yaml
 
 CONFIG_FILE = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'trajectory_planner.yaml'
 

@@ -477,13 +477,15 @@ def plan_weld(arm: ArmModel, q_path: np.ndarray, config: PlannerConfig | None = 
         # root (ramps and corners: linearly; curvature: quadratically), so this converges.
         scale = min(1.0 / rv if rv > 0 else math.inf, 1.0 / math.sqrt(ra) if ra > 0 else math.inf)
         new_speed = speed * WELD_LIMIT_FRACTION * min(scale, 1.0)
-        (k, j), kind, limits = (iv, 'velocity', arm.max_velocities) if rv >= ra \
-            else (ia, 'acceleration', arm.max_accelerations)
+        (k, j), kind, limit = (iv, 'velocity', f'{arm.max_velocities[iv[1]]} rad/s') \
+            if rv >= ra else (ia, 'acceleration', f'{arm.max_accelerations[ia[1]]} rad/s^2')
         t_k = t[in_weld[k]:in_weld[k] + 1] - weld.start_time
         p_k, i_k = seam.at(weld_arc_length(t_k, seam.length, speed, ramp))
-        cause = (f'{arm.joints[j].name} {kind} limit {limits[j]} near seam point '
+        cause = (f'{arm.joints[j].name} {kind} limit {limit} near seam point '
                  f'{int(seam.index[i_k[0]])} ({p_k[0, 0]:.4f}, {p_k[0, 1]:.4f}, '
                  f'{p_k[0, 2]:.4f}) m')
+        if kind == 'acceleration' and (t_k[0] < ramp or t_k[0] > t_weld - ramp):
+            cause += ', in the speed ramp (a longer speed_ramp_time allows more)'
         if new_speed < config.min_travel_speed:
             raise PlanningError(f'travel speed {requested:.5f} m/s needs more than the '
                                 f'{cause}; the feasible {new_speed:.5f} m/s is below '
