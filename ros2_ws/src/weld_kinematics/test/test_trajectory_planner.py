@@ -160,6 +160,17 @@ def test_a_slow_arm_lowers_the_speed_through_the_velocity_limit(arm, tmp_path):
     assert np.all(np.abs(plan.velocities) <= slow.max_velocities)
 
 
+def test_a_noisy_seam_stays_within_the_limits_and_on_its_polyline(arm):
+    seam = straight_seam(arm, 0.1)
+    seam[:, :2] += np.random.default_rng(7).normal(0.0, 0.0005, (len(seam), 2))
+    plan = plan_weld(arm, joint_path(arm, seam), travel_speed=0.01)
+    assert np.all(np.abs(plan.velocities) <= arm.max_velocities)
+    assert np.all(np.abs(plan.accelerations) <= arm.max_accelerations)
+    assert plan.travel_speed <= 0.01
+    weld = (plan.time >= plan.weld_start_time) & (plan.time <= plan.weld_end_time)
+    assert np.max(distance_to_polyline(plan.tool_path[weld], seam)) < 1e-9
+
+
 def test_a_speed_below_the_minimum_is_refused(arm):
     q = joint_path(arm, straight_seam(arm, 0.1))
     with pytest.raises(PlanningError, match='below min_travel_speed 0.15'):

@@ -40,6 +40,8 @@ from weld_kinematics.trajectory_planner import PARAMETERS, PlannerConfig, WeldPl
 from weld_kinematics.trajectory_wire import encode_weld_trajectory
 
 NODE_NAME = 'trajectory_planner'
+#: Distinct refusal and speed-lowering texts remembered so each is logged once.
+MAX_REMEMBERED_REASONS = 1000
 
 #: Node-only parameters: name -> (default, low, high, unit, description).
 NODE_PARAMETERS = {
@@ -202,12 +204,18 @@ class TrajectoryPlannerNode(Node):
         return SetParametersResult(successful=True)
 
     # --- planning ---
+    def _log_once(self, level: str, text: str) -> None:
+        if text in self._logged_reasons:
+            return
+        if len(self._logged_reasons) >= MAX_REMEMBERED_REASONS:   # a long run of new values
+            self._logged_reasons.clear()
+        self._logged_reasons.add(text)
+        getattr(self.get_logger(), level)(text)
+
     def _refuse(self, reason: str) -> None:
         self._counts['refused'] += 1
         self._last_refusal = reason
-        if reason not in self._logged_reasons:
-            self._logged_reasons.add(reason)
-            self.get_logger().error(f'joint path refused, nothing published: {reason}')
+        self._log_once('error', f'joint path refused, nothing published: {reason}')
 
     def _unchanged(self, q: np.ndarray, speed: float) -> bool:
         if self.get_parameter('publish_unchanged').value or self._last_input is None:
@@ -241,9 +249,8 @@ class TrajectoryPlannerNode(Node):
         self._last_input = (q, msg.travel_speed, self.config)
         self._last_plan, self._last_refusal = plan, ''
         self._counts['planned'] += 1
-        if plan.note and plan.note not in self._logged_reasons:
-            self._logged_reasons.add(plan.note)
-            self.get_logger().warning(plan.note)
+        if plan.note:
+            self._log_once('warning', plan.note)
         if self._counts['planned'] == 1:
             self.get_logger().info(
                 f'first plan: seam {plan.seam_length:.4f} m at {plan.travel_speed:.4f} m/s, '
