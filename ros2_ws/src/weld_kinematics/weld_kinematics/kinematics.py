@@ -140,6 +140,17 @@ def manipulability(arm: ArmModel, q: np.ndarray) -> np.ndarray:
     return np.abs(arm.a2 * arm.a3 * r * np.sin(q[..., 2]))
 
 
+def near_singularity(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """True where q (..., 3) is at or near a singularity of the position Jacobian, shape (...,).
+
+    det J = a2 a3 r sin(theta3) (see manipulability): the arm stretched or folded
+    (|sin theta3| < SINGULAR_SIN_THETA3) or the tip over the base axis (r < SINGULAR_RHO [m]).
+    """
+    q = np.asarray(q, dtype=float)
+    r = arm.a2 * np.cos(q[..., 1]) + arm.a3 * np.cos(q[..., 1] + q[..., 2])
+    return (np.abs(np.sin(q[..., 2])) < SINGULAR_SIN_THETA3) | (np.abs(r) < SINGULAR_RHO)
+
+
 def within_limits(arm: ArmModel, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """True where every joint angle of q (..., 3) lies inside the arm's limits, shape (...,)."""
     q = np.asarray(q, dtype=float)
@@ -180,32 +191,31 @@ def inverse_position(arm: ArmModel, p: np.ndarray, elbow: str | None = None) -> 
 
     finite = np.all(np.isfinite(p), axis=-1)
     reachable = finite & (np.abs(c3) <= 1.0 + 1e-12)
-    singular = (np.abs(np.sin(t3)) < SINGULAR_SIN_THETA3) | (rho < SINGULAR_RHO)
+    singular = near_singularity(arm, q)
     in_limits = within_limits(arm, q)
     elbow_clear = elbow_height(arm, q) > arm.plate_surface_z
     success = reachable & ~singular & in_limits & elbow_clear
-    reasons = []
-    for i in range(len(p)):
-        if success[i]:
-            reasons.append('')
-            continue
+    # Only failed points get a text: a Python loop over every point would cost more than the
+    # vectorised solution itself.
+    reasons = [''] * len(p)
+    for i in np.flatnonzero(~success):
         where = f'point {i} ({x[i]:.4f}, {y[i]:.4f}, {z[i]:.4f}) m'
         if not finite[i]:
-            reasons.append(f'{where}: not a finite position')
+            reasons[i] = f'{where}: not a finite position'
         elif not reachable[i]:
             dist = np.hypot(rho[i], h[i])
-            reasons.append(f'{where}: out of reach ({dist:.4f} m from the shoulder, reach '
-                           f'{abs(arm.a2 - arm.a3):.4f}..{arm.a2 + arm.a3:.4f} m)')
+            reasons[i] = (f'{where}: out of reach ({dist:.4f} m from the shoulder, reach '
+                          f'{abs(arm.a2 - arm.a3):.4f}..{arm.a2 + arm.a3:.4f} m)')
         elif singular[i]:
-            reasons.append(f'{where}: at a singularity (arm stretched, folded, or over the base)')
+            reasons[i] = f'{where}: at a singularity (arm stretched, folded, or over the base)'
         elif not in_limits[i]:
             bad = [f'{j.name}={q[i, k]:.4f} rad not in [{j.min_position}, {j.max_position}]'
                    for k, j in enumerate(arm.joints)
                    if not j.min_position <= q[i, k] <= j.max_position]
-            reasons.append(f'{where}: outside joint limits: {", ".join(bad)}')
+            reasons[i] = f'{where}: outside joint limits: {", ".join(bad)}'
         else:
-            reasons.append(f'{where}: elbow below the plate surface '
-                           f'({elbow_height(arm, q[i]):.4f} m)')
+            reasons[i] = (f'{where}: elbow below the plate surface '
+                          f'({elbow_height(arm, q[i]):.4f} m)')
     q = np.where(reachable[:, None], q, np.nan)
     residual = np.where(reachable, residual, np.nan)
     return IKResult(q=q, success=success, residual=residual, reason=reasons)
@@ -232,3 +242,29 @@ def refine_dls(arm: ArmModel, q: np.ndarray, p: np.ndarray, steps: int,
         jjt = jac @ np.swapaxes(jac, -1, -2) + eye
         q += np.einsum('nji,nj->ni', jac, np.linalg.solve(jjt, err[..., None])[..., 0])
     return q
+
+
+def _quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions (..., 4) stored x, y, z, w."""
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
+
+
+def tool_quaternion(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """Orientation of tool0 in base_link as unit quaternions (..., 4), x, y, z, w order.
+
+    The rotation of forward_transform, Rz(theta1) Rx(pi/2) Rz(theta2 + theta3), composed
+    directly (as geometry_msgs/Quaternion wants it), without building matrices.
+    """
+    q = np.asarray(q, dtype=float)
+    half1 = 0.5 * q[..., 0]
+    half23 = 0.5 * (q[..., 1] + q[..., 2])
+    zeros = np.zeros_like(half1)
+    yaw = np.stack([zeros, zeros, np.sin(half1), np.cos(half1)], axis=-1)
+    pitch = np.stack([zeros, zeros, np.sin(half23), np.cos(half23)], axis=-1)
+    tilt = np.array([np.sin(np.pi / 4), 0.0, 0.0, np.cos(np.pi / 4)])
+    return _quaternion_product(_quaternion_product(yaw, tilt), pitch)
