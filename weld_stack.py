@@ -122,16 +122,16 @@ def build_graph(args: argparse.Namespace, run_dir: pathlib.Path) -> list[tuple[N
 def preflight(args: argparse.Namespace) -> None:
     """Refuse to start on a missing or mismatched file, naming it."""
     from weld_kinematics.arm_model import load_arm
-    arm = load_arm()
-    if args.bag is not None and not args.camera and not args.bag.is_file():
-        raise StackError(f'--bag {args.bag}: no such file (bundled bags are in {ROOT / "bags"})')
-    if args.params is not None and not args.params.is_file():
-        raise StackError(f'--params {args.params}: no such file')
     if args.hardware:
         if not args.port:
             raise StackError('--hardware needs --port (the servo bus, e.g. /dev/ttyUSB0)')
         if not args.torch_port:
             raise StackError('--hardware needs --torch-port (the torch relay board)')
+    arm = load_arm()
+    if args.bag is not None and not args.camera and not args.bag.is_file():
+        raise StackError(f'--bag {args.bag}: no such file (bundled bags are in {ROOT / "bags"})')
+    if args.params is not None and not args.params.is_file():
+        raise StackError(f'--params {args.params}: no such file')
     from weld_anfis.ik_model import check_default_model
     check_default_model(arm)
     from weld_perception.camera_model import load_camera_model
