@@ -1,0 +1,194 @@
+"""The anfis_ik node: /weld/seam_path (SeamPath) -> /weld/joint_path (JointPath) by ANFIS IK.
+
+Each found seam is resampled at point_spacing, raised to the torch (seam z + CTWD of the arm
+file), solved by the trained ANFIS and refine_steps damped-least-squares steps, and published
+with the SeamPath's stamp (so latency camera frame -> joint path can be measured downstream). A
+seam with any point outside the trained volume, the reach or the joint limits, or whose error
+exceeds max_position_error, is refused: nothing is published, the reason (with coordinates) is
+logged once per kind of refusal and shown on /diagnostics.
+
+    anfis_ik --ros-args --params-file config/anfis_ik.yaml -p refine_steps:=0
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from weld_anfis.errors import AnfisError
+from weld_anfis.ik_model import AnfisIK, IKModel, default_model_file, solve_seam
+from weld_kinematics.arm_model import load_arm
+from weld_kinematics.errors import KinematicsError
+from weld_msgs.msg import JointPath, SeamPath
+from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, SEAM_PATH, qos_for
+
+#: The frame seam points and targets are in.
+BASE_FRAME = 'base_link'
+
+
+class AnfisIkNode(Node):
+    """Converts SeamPath messages to JointPath messages; the work is in weld_anfis.ik_model."""
+
+    def __init__(self, **kwargs):
+        super().__init__('anfis_ik', **kwargs)
+        self.declare_parameter('model_file', '', ParameterDescriptor(
+            description="ANFIS model file (JSON from weld-anfis-train); '' = the installed "
+                        'default share/weld_anfis/models/weld_arm_3dof.anfis.json',
+            read_only=True))
+        self.declare_parameter('arm_file', '', ParameterDescriptor(
+            description="arm description YAML; '' = weld_kinematics config/arm.yaml (or "
+                        '$WELD_ARM_FILE)', read_only=True))
+        self.declare_parameter('point_spacing', 0.001, ParameterDescriptor(
+            description='[m] arc length between solved seam points (the points between '
+                        'detections)',
+            floating_point_range=[FloatingPointRange(from_value=1e-4, to_value=0.1)]))
+        self.declare_parameter('refine_steps', 2, ParameterDescriptor(
+            description='[1] damped-least-squares Jacobian steps after the ANFIS; 0 = the '
+                        "paper's pure ANFIS",
+            integer_range=[IntegerRange(from_value=0, to_value=20, step=1)]))
+        self.declare_parameter('max_position_error', 1e-4, ParameterDescriptor(
+            description='[m] refuse a seam when any point has |FK(q) - target| above this',
+            floating_point_range=[FloatingPointRange(from_value=1e-12, to_value=0.01)]))
+
+        model_file = self.get_parameter('model_file').value or str(default_model_file())
+        arm_file = self.get_parameter('arm_file').value or None
+        arm = load_arm(arm_file)
+        self.model_file = model_file
+        self.ik = AnfisIK(IKModel.load(model_file, arm), arm)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.pub = self.create_publisher(JointPath, JOINT_PATH, qos_for(JOINT_PATH))
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
+        self.sub = self.create_subscription(SeamPath, SEAM_PATH, self._on_seam,
+                                            qos_for(SEAM_PATH))
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._logged: set[str] = set()
+        self._counts = {'seams': 0, 'published': 0, 'refused': 0, 'not_found': 0}
+        self._last = {'level': DiagnosticStatus.OK, 'message': 'waiting for a seam',
+                      'points': 0, 'max_error_m': float('nan'), 'solve_ms': float('nan')}
+        self.get_logger().info(
+            f'anfis_ik ready: model {model_file} (arm {self.ik.model.arm_name}, geometry '
+            f'{self.ik.model.geometry_hash}, volume {self.ik.model.volume.describe()}), '
+            f'solver {AnfisIK.solver_name(self.get_parameter("refine_steps").value)}')
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        # Ranges are enforced by the descriptors; nothing else needs checking here, the new
+        # values are read at each seam.
+        return SetParametersResult(successful=True)
+
+    def _log_once(self, kind: str, text: str, warn: bool = True) -> None:
+        if kind not in self._logged:
+            self._logged.add(kind)
+            (self.get_logger().warning if warn else self.get_logger().info)(text)
+
+    def _on_seam(self, msg: SeamPath) -> None:
+        started = time.perf_counter()
+        self._counts['seams'] += 1
+        if not msg.found:
+            self._counts['not_found'] += 1
+            self._last.update(level=DiagnosticStatus.OK, message=f'no seam: {msg.reason}')
+            self._log_once('not found', f'seam not found ({msg.reason!r}); waiting', warn=False)
+            return
+        if msg.header.frame_id not in ('', BASE_FRAME):
+            self._refuse('frame', f'seam in frame {msg.header.frame_id!r}, expected '
+                                  f'{BASE_FRAME!r}: refused')
+            return
+        if not msg.points:
+            self._refuse('empty', 'seam found=true but without points: refused')
+            return
+        seam = np.array([(p.x, p.y, p.z) for p in msg.points], dtype=float)
+        steps = int(self.get_parameter('refine_steps').value)
+        try:
+            sol = solve_seam(self.ik, seam, float(self.get_parameter('point_spacing').value),
+                             steps, float(self.get_parameter('max_position_error').value))
+        except AnfisError as exc:
+            self._refuse('bad seam', f'seam refused: {exc}')
+            return
+        if not sol.ok:
+            self._refuse(sol.category, f'seam refused, nothing published: {sol.reason}')
+            return
+        out = JointPath()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = BASE_FRAME
+        out.joint_names = list(self.ik.arm.joint_names)
+        out.points = [JointTrajectoryPoint(positions=row) for row in sol.q.tolist()]
+        out.targets = [Point(x=x, y=y, z=z) for x, y, z in sol.targets.tolist()]
+        out.position_error = sol.position_error.tolist()
+        out.solver = sol.solver
+        out.travel_speed = 0.0
+        self.pub.publish(out)
+        self._counts['published'] += 1
+        self._logged.clear()   # a later refusal is news again
+        solve_ms = (time.perf_counter() - started) * 1e3
+        self._last.update(level=DiagnosticStatus.OK, message=f'solved {len(out.points)} points',
+                          points=len(out.points),
+                          max_error_m=float(np.max(sol.position_error)), solve_ms=solve_ms)
+
+    def _refuse(self, kind: str, text: str) -> None:
+        self._counts['refused'] += 1
+        self._last.update(level=DiagnosticStatus.WARN, message=text, points=0)
+        self._log_once(kind, text)
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(level=self._last['level'], name='anfis_ik: inverse kinematics',
+                                  hardware_id=self.ik.arm.name, message=self._last['message'])
+        values = {'model_file': self.model_file, 'geometry_hash': self.ik.model.geometry_hash,
+                  'solver': AnfisIK.solver_name(int(self.get_parameter('refine_steps').value)),
+                  'last_points': str(self._last['points']),
+                  'last_max_position_error_m': f'{self._last["max_error_m"]:.3e}',
+                  'last_solve_ms': f'{self._last["solve_ms"]:.3f}'}
+        values.update({k: str(v) for k, v in self._counts.items()})
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        diag = DiagnosticArray(status=[status])
+        diag.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(diag)
+
+
+HELP = __doc__ + '''
+Parameters (defaults in share/weld_anfis/config/anfis_ik.yaml):
+  model_file          ANFIS model file; '' = the installed default model
+  arm_file            arm description YAML; '' = weld_kinematics config/arm.yaml
+  point_spacing       [m] spacing of the solved seam points (default 0.001)
+  refine_steps        DLS steps after the ANFIS, 0 = pure ANFIS (default 2)
+  max_position_error  [m] refuse a seam whose worst point error is above it (default 1e-4)
+Topics: subscribes /weld/seam_path (weld_msgs/SeamPath); publishes /weld/joint_path
+(weld_msgs/JointPath), /diagnostics (diagnostic_msgs/DiagnosticArray).
+'''
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if args is None else args
+    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    if '-h' in own or '--help' in own:
+        print(HELP)
+        return 0
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = AnfisIkNode()
+        rclpy.spin(node)
+    except (AnfisError, KinematicsError) as exc:
+        print(f'anfis_ik: {exc}', file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
