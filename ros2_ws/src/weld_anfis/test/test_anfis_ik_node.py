@@ -1,0 +1,101 @@
+"""anfis_ik end to end: a real node process, SeamPath in, JointPath out over DDS."""
+
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from weld_kinematics.arm_model import load_arm
+from weld_kinematics.kinematics import forward_position
+
+ROOT = pathlib.Path(__file__).resolve().parents[4]
+PARAMS = ROOT / 'ros2_ws' / 'src' / 'weld_anfis' / 'config' / 'anfis_ik.yaml'
+NODE = ROOT / 'ros2_ws' / 'install' / 'weld_anfis' / 'lib' / 'weld_anfis' / 'anfis_ik'
+
+
+def seam_message(points, stamp_sec=1234, found=True, reason=''):
+    from geometry_msgs.msg import Point
+    from weld_msgs.msg import SeamPath
+    msg = SeamPath()
+    msg.header.frame_id = 'base_link'
+    msg.header.stamp.sec = stamp_sec
+    msg.header.stamp.nanosec = 567
+    msg.found = found
+    msg.reason = reason
+    msg.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
+    msg.confidence = 1.0
+    return msg
+
+
+def test_help_answers():
+    out = subprocess.run([sys.executable, str(NODE), '--help'], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0
+    assert 'refine_steps' in out.stdout and '/weld/joint_path' in out.stdout
+
+
+@pytest.mark.e2e
+def test_seam_in_joint_path_out(spawn, ros_context):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from weld_msgs.msg import JointPath, SeamPath
+    from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, SEAM_PATH, qos_for
+
+    arm = load_arm()
+    node = spawn('node:weld_anfis/anfis_ik', '--ros-args', '--params-file', PARAMS,
+                 '-p', 'refine_steps:=1')
+    got, diags = [], []
+    ros_context.node.create_subscription(JointPath, JOINT_PATH, got.append, qos_for(JOINT_PATH))
+    ros_context.node.create_subscription(DiagnosticArray, DIAGNOSTICS, diags.append,
+                                         qos_for(DIAGNOSTICS))
+    pub = ros_context.node.create_publisher(SeamPath, SEAM_PATH, qos_for(SEAM_PATH))
+    assert ros_context.spin_until(lambda: pub.get_subscription_count() > 0, 60), node.output()
+
+    def refused_with(text):
+        return any(s.level == DiagnosticStatus.WARN and text in s.message
+                   for d in diags for s in d.status)
+
+    # A seam running off the trained volume: refused, with the coordinates, nothing published.
+    pub.publish(seam_message([(0.20, 0.0, 0.0), (0.45, 0.0, 0.0)], stamp_sec=1))
+    assert ros_context.spin_until(lambda: refused_with('outside the trained volume'), 30), \
+        node.output()
+    assert not got
+    assert '(0.3610, 0.0000, 0.0150) m: outside the trained volume' in node.output()
+    # found = false: ignored.
+    pub.publish(seam_message([], stamp_sec=2, found=False, reason='no lines'))
+    # A good seam: an L-shaped polyline over the plate.
+    corners = [(0.18, -0.08, arm.plate_surface_z), (0.30, -0.08, arm.plate_surface_z),
+               (0.30, 0.09, arm.plate_surface_z)]
+    pub.publish(seam_message(corners, stamp_sec=1234))
+    assert ros_context.spin_until(lambda: bool(got), 30), node.output()
+    out = got[-1]
+    assert out.header.stamp.sec == 1234 and out.header.stamp.nanosec == 567
+    assert out.header.frame_id == 'base_link'
+    assert list(out.joint_names) == arm.joint_names
+    assert out.solver == 'anfis+dls(1)'
+    n = len(out.points)
+    assert n == len(out.targets) == len(out.position_error) == 291   # 290 mm at 1 mm
+    q = np.array([p.positions for p in out.points])
+    targets = np.array([(t.x, t.y, t.z) for t in out.targets])
+    assert np.allclose(targets[0], np.add(corners[0], (0, 0, arm.contact_tip_to_work)))
+    assert np.allclose(targets[-1], np.add(corners[-1], (0, 0, arm.contact_tip_to_work)))
+    assert np.allclose(targets[:, 2], arm.torch_z)
+    fk_err = np.linalg.norm(forward_position(arm, q) - targets, axis=1)
+    assert np.allclose(fk_err, np.array(out.position_error), atol=1e-12)
+    assert np.max(fk_err) < 1e-9
+    assert node.alive()
+
+
+def test_node_refuses_a_model_for_another_arm(tmp_path):
+    import yaml
+    arm_file = ROOT / 'ros2_ws' / 'src' / 'weld_kinematics' / 'config' / 'arm.yaml'
+    data = yaml.safe_load(arm_file.read_text())
+    data['dh']['a3'] = 0.25
+    other = tmp_path / 'other_arm.yaml'
+    other.write_text(yaml.safe_dump(data))
+    out = subprocess.run([sys.executable, str(NODE), '--ros-args', '-p',
+                          f'arm_file:={other}'], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1
+    assert 'a3: model 0.22 vs arm 0.25' in out.stderr
+    assert 'weld-anfis-train --arm-file' in out.stderr
