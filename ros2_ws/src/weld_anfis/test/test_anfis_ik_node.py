@@ -62,8 +62,11 @@ def test_seam_in_joint_path_out(spawn, ros_context):
         node.output()
     assert not got
     assert '(0.3610, 0.0000, 0.0150) m: outside the trained volume' in node.output()
-    # found = false: ignored.
+    # found = false: ignored (shown on /diagnostics only).
     pub.publish(seam_message([], stamp_sec=2, found=False, reason='no lines'))
+    assert ros_context.spin_until(lambda: any('no seam: no lines' in s.message
+                                              for d in diags for s in d.status), 30)
+    assert not got
     # A good seam: an L-shaped polyline over the plate.
     corners = [(0.18, -0.08, arm.plate_surface_z), (0.30, -0.08, arm.plate_surface_z),
                (0.30, 0.09, arm.plate_surface_z)]

@@ -89,7 +89,11 @@ class AnfisIkNode(Node):
     def _log_once(self, kind: str, text: str, warn: bool = True) -> None:
         if kind not in self._logged:
             self._logged.add(kind)
-            (self.get_logger().warning if warn else self.get_logger().info)(text)
+            # Two call sites: rclpy fixes a call site's severity at its first call.
+            if warn:
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
 
     def _on_seam(self, msg: SeamPath) -> None:
         started = time.perf_counter()
@@ -111,7 +115,7 @@ class AnfisIkNode(Node):
         try:
             sol = solve_seam(self.ik, seam, float(self.get_parameter('point_spacing').value),
                              steps, float(self.get_parameter('max_position_error').value))
-        except AnfisError as exc:
+        except (AnfisError, ValueError, np.linalg.LinAlgError) as exc:
             self._refuse('bad seam', f'seam refused: {exc}')
             return
         if not sol.ok:
