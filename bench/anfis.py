@@ -8,18 +8,22 @@ points) and per-seam latency, next to the closed-form weld_kinematics.kinematics
 inverse_position in the same run. The last line is one JSON object.
 
 The machine is shared: timings vary with load (the load average is recorded in the JSON).
+Runs with one BLAS thread, as weld-anfis-train does (see weld_anfis/train.py for why).
 """
 
-import json
 import os
-import time
 
-import numpy as np
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-from weld_anfis.ik_model import AnfisIK, IKModel, TrainConfig, default_model_file, solve_seam
-from weld_anfis.ik_model import train_ik_model
-from weld_kinematics.arm_model import load_arm
-from weld_kinematics.kinematics import forward_position, inverse_position
+import json  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from weld_anfis.ik_model import (AnfisIK, IKModel, TrainConfig,  # noqa: E402
+                                 default_model_file, solve_seam, train_ik_model)
+from weld_kinematics.arm_model import load_arm  # noqa: E402
+from weld_kinematics.kinematics import inverse_position  # noqa: E402
 
 N_ERROR = 50_000
 N_SPEED = 100_000
@@ -89,6 +93,7 @@ def main():
         'rules_per_joint': model.joints[0].n_rules,
         'load_avg_1min': [load_before, os.getloadavg()[0]],
         'cpus': os.cpu_count(),
+        'blas_threads': os.environ.get('OPENBLAS_NUM_THREADS'),
     }
     print(f'ANFIS alone: RMSE {result["anfis_rmse_mm"]:.2e} mm, max {result["anfis_max_mm"]:.2e}'
           f' mm; +dls({REFINE_STEPS}): max {result["refined_max_mm"]:.2e} mm; closed form max '

@@ -137,16 +137,23 @@ class Anfis:
             raise AnfisError(f'inputs of shape {x.shape}: expected (N, {self.n_inputs})')
         return 2.0 * (x - self.input_low) / (self.input_high - self.input_low) - 1.0
 
-    def memberships(self, u: np.ndarray) -> list[np.ndarray]:
-        """Layer 1: per input an (N, m_i) array of membership grades."""
+    # The layers are computed with the samples on the last (contiguous) axis, (m, N) and
+    # (R, N): numpy's inner loops then run over the N samples rather than over 2..8 MFs, which
+    # is several times faster for the small MF counts of a grid.
+    def memberships_t(self, u: np.ndarray) -> list[np.ndarray]:
+        """Layer 1, transposed: per input an (m_i, N) array of membership grades."""
         out = []
         for i in range(self.n_inputs):
-            d = (u[:, i:i + 1] - self.centers[i]) / self.widths[i]
+            d = (u[:, i][None, :] - self.centers[i][:, None]) / self.widths[i][:, None]
             if self.mf_type == 'gauss':
                 out.append(np.exp(-0.5 * d * d))
             else:
-                out.append(1.0 / (1.0 + np.abs(d) ** (2.0 * self.slopes[i])))
+                out.append(1.0 / (1.0 + np.abs(d) ** (2.0 * self.slopes[i][:, None])))
         return out
+
+    def memberships(self, u: np.ndarray) -> list[np.ndarray]:
+        """Layer 1: per input an (N, m_i) array of membership grades."""
+        return [mu.T for mu in self.memberships_t(u)]
 
     def is_grid(self) -> bool:
         """True when the rules are every MF combination in grid_partition()'s (C) order."""
@@ -159,24 +166,31 @@ class Anfis:
             self._grid_key, self._grid = key, bool(np.array_equal(self.rules, expected))
         return self._grid
 
-    def normalised_firing(self, u: np.ndarray, mus: list[np.ndarray] | None = None
-                          ) -> np.ndarray:
-        """Layers 2-3: wbar (N, R), each row summing to 1."""
-        mus = self.memberships(u) if mus is None else mus
+    def normalised_firing_t(self, u: np.ndarray, mus_t: list[np.ndarray] | None = None
+                            ) -> np.ndarray:
+        """Layers 2-3, transposed: wbar (R, N), each column summing to 1."""
+        mus_t = self.memberships_t(u) if mus_t is None else mus_t
+        tiny = np.finfo(float).tiny
+        n = u.shape[0]
         if self.is_grid():
             # For a grid the normalisation factorises over the inputs (sum over all rules of
             # prod_i mu_i = prod_i sum_k mu_ik), so wbar is a Kronecker product of per-input
-            # normalised grades: no gathers and no (N, R) sum.
-            w = np.ones((u.shape[0], 1))
-            for mu in mus:
-                nu = mu / np.maximum(mu.sum(axis=1, keepdims=True), np.finfo(float).tiny)
-                w = (w[:, :, None] * nu[:, None, :]).reshape(u.shape[0], -1)
+            # normalised grades: no gathers and no (R, N) sum.
+            w = np.ones((1, n))
+            for mu in mus_t:
+                nu = mu / np.maximum(mu.sum(axis=0), tiny)
+                w = (w[:, None, :] * nu[None, :, :]).reshape(-1, n)
             return w
-        w = mus[0][:, self.rules[:, 0]]
+        w = mus_t[0][self.rules[:, 0]]
         for i in range(1, self.n_inputs):
-            w = w * mus[i][:, self.rules[:, i]]
-        total = w.sum(axis=1, keepdims=True)
-        return w / np.maximum(total, np.finfo(float).tiny)
+            w = w * mus_t[i][self.rules[:, i]]
+        return w / np.maximum(w.sum(axis=0), tiny)
+
+    def normalised_firing(self, u: np.ndarray, mus: list[np.ndarray] | None = None
+                          ) -> np.ndarray:
+        """Layers 2-3: wbar (N, R), each row summing to 1 (mus as from memberships())."""
+        mus_t = None if mus is None else [np.ascontiguousarray(mu.T) for mu in mus]
+        return self.normalised_firing_t(u, mus_t).T
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         """Model output (N,) for inputs x (N, n) [input units]."""
@@ -184,11 +198,11 @@ class Anfis:
         y = np.empty(u_all.shape[0])
         for start in range(0, u_all.shape[0], _PREDICT_BLOCK):
             u = u_all[start:start + _PREDICT_BLOCK]
-            wbar = self.normalised_firing(u)
-            # y = sum_r wbar_r (p_r . u + q_r) = sum_k [u, 1]_k (wbar @ consequents)_k: one
-            # (N, R) x (R, n + 1) product instead of forming every rule's output.
-            out = wbar @ self.consequents
-            y[start:start + _PREDICT_BLOCK] = np.einsum('nk,nk->n', out[:, :-1], u) + out[:, -1]
+            wbar_t = self.normalised_firing_t(u)
+            # y = sum_r wbar_r (p_r . u + q_r) = sum_k [u, 1]_k (consequents^T wbar)_k: one
+            # (n + 1, R) x (R, N) product instead of forming every rule's output.
+            out = self.consequents.T @ wbar_t
+            y[start:start + _PREDICT_BLOCK] = np.einsum('kn,nk->n', out[:-1], u) + out[-1]
         return y
 
     # --- serialisation -----------------------------------------------------------------------
@@ -346,29 +360,38 @@ def design_matrix(u: np.ndarray, wbar: np.ndarray) -> np.ndarray:
     return (wbar[:, :, None] * u1[:, None, :]).reshape(u.shape[0], -1)
 
 
-def solve_ridge(a: np.ndarray, b: np.ndarray, ridge: float = 1e-12) -> np.ndarray:
+def solve_ridge(a: np.ndarray, b: np.ndarray, ridge: float = 0.0) -> np.ndarray:
     """argmin ||a z - b||^2 + ridge ||s z||^2 in float64 by QR, s = column norms of a.
 
     Columns are scaled to unit norm first (the design matrix of wide MFs is ill-conditioned),
-    and the ridge rows are appended rather than forming a^T a, so the condition number is not
-    squared.
+    and nothing squares the condition number: no a^T a is formed; the ridge is appended as
+    rows. Only R of the QR of [a | b] is computed (the last column of R is Q^T b), which is
+    about twice as fast as forming Q.
 
     :param ridge: relative regularisation (0 for plain least squares)
     """
     a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
+    b = np.asarray(b, dtype=float).reshape(-1)
+    n_cols = a.shape[1]
     norms = np.linalg.norm(a, axis=0)
     norms = np.where(norms > 0, norms, 1.0)
-    scaled = a / norms
+    stacked = np.column_stack([a / norms, b])
     if ridge > 0:
-        scaled = np.vstack([scaled, math.sqrt(ridge) * np.eye(a.shape[1])])
-        b = np.concatenate([b, np.zeros(a.shape[1])])
-    q, r = np.linalg.qr(scaled)
-    z = np.linalg.solve(r, q.T @ b)
+        stacked = np.vstack([stacked, np.column_stack([math.sqrt(ridge) * np.eye(n_cols),
+                                                       np.zeros(n_cols)])])
+    if stacked.shape[0] < n_cols:
+        raise TrainingError(f'{a.shape[0]} samples cannot determine {n_cols} consequent '
+                            'parameters: use more training data, fewer MFs, or a ridge')
+    r = np.linalg.qr(stacked, mode='r')
+    try:
+        z = np.linalg.solve(r[:n_cols, :n_cols], r[:n_cols, n_cols])
+    except np.linalg.LinAlgError:
+        raise TrainingError('the consequent least squares is singular (MFs that never fire?); '
+                            'use a ridge > 0 or other MF widths') from None
     return z / norms
 
 
-def fit_consequents(model: Anfis, x: np.ndarray, y: np.ndarray, ridge: float = 1e-12) -> None:
+def fit_consequents(model: Anfis, x: np.ndarray, y: np.ndarray, ridge: float = 0.0) -> None:
     """Forward half of hybrid learning: least-squares consequents for fixed premises (in place)."""
     x, y = _check_xy(x, y)
     u = model.normalise(x)
@@ -458,7 +481,7 @@ class TrainResult:
 def train(model: Anfis, x: np.ndarray, y: np.ndarray, epochs: int = 10,
           x_check: np.ndarray | None = None, y_check: np.ndarray | None = None,
           step_size: float = 0.01, step_increase: float = 1.1, step_decrease: float = 0.9,
-          ridge: float = 1e-12, error_goal: float = 0.0,
+          ridge: float = 0.0, error_goal: float = 0.0,
           on_epoch: Callable[[int, float, float | None], None] | None = None) -> TrainResult:
     """Hybrid learning (offline, batch) as MATLAB anfis: least squares + gradient descent.
 

@@ -11,20 +11,27 @@ error over the working volume at torch height).
 
 from __future__ import annotations
 
-import argparse
-import json
-import pathlib
-import sys
-import time
+import os
 
-import numpy as np
+# One BLAS thread unless the user says otherwise, set before numpy loads OpenBLAS: on a shared
+# 2-core machine OpenBLAS's spinning worker threads made the consequent QR six times slower
+# (2 epochs: 17.7 s with two threads, 2.7 s with one).
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-from weld_anfis.errors import AnfisError
-from weld_anfis.ik_model import (AnfisIK, IKModel, TrainConfig, Volume, random_data,
-                                 train_ik_model)
-from weld_kinematics.arm_model import ArmModel, load_arm
-from weld_kinematics.errors import KinematicsError
-from weld_kinematics.kinematics import forward_position
+import argparse  # noqa: E402
+import json  # noqa: E402
+import pathlib  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from weld_anfis.errors import AnfisError  # noqa: E402
+from weld_anfis.ik_model import (AnfisIK, IKModel, TrainConfig, Volume,  # noqa: E402
+                                 random_data, train_ik_model)
+from weld_kinematics.arm_model import ArmModel, load_arm  # noqa: E402
+from weld_kinematics.errors import KinematicsError  # noqa: E402
+from weld_kinematics.kinematics import forward_position  # noqa: E402
 
 #: Held-out evaluation points (seeded apart from the checking data).
 N_EVAL = 20000
