@@ -19,8 +19,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectoryPoint
@@ -65,7 +64,6 @@ class AnfisIkNode(Node):
         arm = load_arm(arm_file)
         self.model_file = model_file
         self.ik = AnfisIK(IKModel.load(model_file, arm), arm)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.pub = self.create_publisher(JointPath, JOINT_PATH, qos_for(JOINT_PATH))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
@@ -80,11 +78,6 @@ class AnfisIkNode(Node):
             f'anfis_ik ready: model {model_file} (arm {self.ik.model.arm_name}, geometry '
             f'{self.ik.model.geometry_hash}, volume {self.ik.model.volume.describe()}), '
             f'solver {AnfisIK.solver_name(self.get_parameter("refine_steps").value)}')
-
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        # Ranges are enforced by the descriptors; nothing else needs checking here, the new
-        # values are read at each seam.
-        return SetParametersResult(successful=True)
 
     def _log_once(self, kind: str, text: str, warn: bool = True) -> None:
         if kind not in self._logged:
