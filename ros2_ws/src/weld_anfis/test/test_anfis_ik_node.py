@@ -102,3 +102,50 @@ def test_node_refuses_a_model_for_another_arm(tmp_path):
     assert out.returncode == 1
     assert 'a3: model 0.22 vs arm 0.25' in out.stderr
     assert 'weld-anfis-train --arm-file' in out.stderr
+
+
+class _Recorder:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text):
+        self.lines.append(('info', text))
+
+    def warning(self, text):
+        self.lines.append(('warning', text))
+
+
+def test_in_process_refusals_are_logged_once_and_nothing_is_published(ros_context):
+    from weld_anfis.anfis_ik_node import AnfisIkNode
+    from weld_msgs.msg import JointPath
+    from weld_msgs.qos import JOINT_PATH, qos_for
+
+    node = AnfisIkNode(context=ros_context.context)
+    ros_context.executor.add_node(node)
+    got = []
+    ros_context.node.create_subscription(JointPath, JOINT_PATH, got.append, qos_for(JOINT_PATH))
+    log = _Recorder()
+    node.get_logger = lambda: log
+    try:
+        off = [(0.20, 0.0, 0.0), (0.45, 0.0, 0.0)]
+        node._on_seam(seam_message(off))
+        node._on_seam(seam_message([(0.20, 0.0, 0.0), (0.50, 0.05, 0.0)]))   # same kind
+        node._on_seam(seam_message([], found=False, reason='no lines'))
+        other_frame = seam_message(off)
+        other_frame.header.frame_id = 'camera_optical_frame'
+        node._on_seam(other_frame)
+        warnings = [t for level, t in log.lines if level == 'warning']
+        assert len(warnings) == 2, log.lines
+        assert 'point 161 (0.3610, 0.0000, 0.0150) m: outside the trained volume' in warnings[0]
+        assert "frame 'camera_optical_frame'" in warnings[1]
+        assert node._counts == {'seams': 4, 'published': 0, 'refused': 3, 'not_found': 1}
+        assert not ros_context.spin_until(lambda: bool(got), 0.5)
+        # An accepted seam is published, and a later refusal is logged again.
+        node._on_seam(seam_message([(0.20, 0.0, 0.0), (0.21, 0.0, 0.0)], stamp_sec=7))
+        assert ros_context.spin_until(lambda: bool(got), 10)
+        assert got[0].header.stamp.sec == 7 and len(got[0].points) == 11
+        node._on_seam(seam_message(off))
+        assert len([t for level, t in log.lines if level == 'warning']) == 3
+    finally:
+        ros_context.executor.remove_node(node)
+        node.destroy_node()
