@@ -157,7 +157,10 @@ def main(argv: list[str] | None = None) -> int:
             bar.refresh()
         model.training['evaluation'] = evaluate(model, arm)
         model.save(out)
-        report = {'model_file': str(out), 'arm_file': arm.source, 'arm': arm.name,
+        arm_file = pathlib.Path(arm.source).resolve()
+        if arm_file.is_relative_to(pathlib.Path.cwd()):
+            arm_file = arm_file.relative_to(pathlib.Path.cwd())
+        report = {'model_file': str(out), 'arm_file': str(arm_file), 'arm': arm.name,
                   'geometry': arm.geometry(), 'geometry_hash': arm.geometry_hash(),
                   'train_s': model.training['train_s'],
                   'wall_s': round(time.perf_counter() - started, 3),
