@@ -25,7 +25,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from weld_anfis.errors import AnfisError
-from weld_anfis.ik_model import AnfisIK, IKModel, default_model_file, solve_seam
+from weld_anfis.ik_model import AnfisIK, IKModel, Volume, default_model_file, solve_seam
 from weld_kinematics.arm_model import load_arm
 from weld_kinematics.errors import KinematicsError
 from weld_msgs.msg import JointPath, SeamPath
@@ -74,6 +74,12 @@ class AnfisIkNode(Node):
         self._counts = {'seams': 0, 'published': 0, 'refused': 0, 'not_found': 0}
         self._last = {'level': DiagnosticStatus.OK, 'message': 'waiting for a seam',
                       'points': 0, 'max_error_m': float('nan'), 'solve_ms': float('nan')}
+        work = Volume.from_arm(arm)
+        if not np.all(self.ik.model.volume.contains(np.array([work.low, work.high]))):
+            self.get_logger().warning(
+                f'the arm file\'s working volume ({work.describe()}) is not inside the volume the '
+                f'model was trained for ({self.ik.model.volume.describe()}): seams outside it '
+                'will be refused; retrain with weld-anfis-train')
         self.get_logger().info(
             f'anfis_ik ready: model {model_file} (arm {self.ik.model.arm_name}, geometry '
             f'{self.ik.model.geometry_hash}, volume {self.ik.model.volume.describe()}), '
