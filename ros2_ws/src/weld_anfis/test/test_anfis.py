@@ -187,6 +187,10 @@ def test_bad_values_are_named():
         two_mf_model().predict(np.zeros((3, 2)))
     with pytest.raises(TrainingError, match='NaN'):
         anfis.train(two_mf_model(), np.array([[0.0], [np.nan]]), np.array([0.0, 1.0]))
+    bad = two_mf_model().to_dict()
+    bad['widths'] = [[1.0, 0.0]]
+    with pytest.raises(AnfisError, match=r'widths \[1.0, 0.0\] must be > 0'):
+        anfis.Anfis.from_dict(bad)
     with pytest.raises(AnfisError, match="lacks 'rules'"):
         anfis.Anfis.from_dict({k: v for k, v in two_mf_model().to_dict().items()
                                if k != 'rules'})

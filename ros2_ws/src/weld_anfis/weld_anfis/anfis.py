@@ -83,6 +83,9 @@ class Anfis:
             m = self.centers[i].shape
             if self.widths[i].shape != m or self.slopes[i].shape != m:
                 raise AnfisError(f'input {i}: centers, widths and slopes differ in shape')
+            if not np.all(self.widths[i] > 0) or not np.all(np.isfinite(self.centers[i])):
+                raise AnfisError(f'input {i}: widths {self.widths[i].tolist()} must be > 0 and '
+                                 'centres finite')
             if np.any(self.rules[:, i] < 0) or np.any(self.rules[:, i] >= m[0]):
                 raise AnfisError(f'input {i}: a rule names an MF outside 0..{m[0] - 1}')
         if self.consequents.shape != (self.n_rules, n + 1):
