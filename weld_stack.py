@@ -132,8 +132,8 @@ def preflight(args: argparse.Namespace) -> None:
         raise StackError(f'--bag {args.bag}: no such file (bundled bags are in {ROOT / "bags"})')
     if args.params is not None and not args.params.is_file():
         raise StackError(f'--params {args.params}: no such file')
-    from weld_anfis.ik_model import check_default_model
-    check_default_model(arm)
+    from weld_anfis.ik_model import IKModel, default_model_file
+    IKModel.load(default_model_file(), arm)     # refuses a model trained for another arm
     from weld_perception.camera_model import load_camera_model
     camera = load_camera_model()
     if abs(camera.plate_surface_z - arm.plate_surface_z) > 1e-6:
