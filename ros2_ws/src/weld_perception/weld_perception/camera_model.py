@@ -3,6 +3,14 @@
 Pure numpy/OpenCV, no rclpy. Maps base_link points to pixels (with lens distortion) and pixels
 back onto the plate plane in base_link. The renderer of the bag scenes and the seam detector
 both use this, so ground truth and detections agree on one camera.
+
+The calibration file: ONE YAML that is a ROS camera_info file (image_width, image_height,
+camera_name, camera_matrix, distortion_model, distortion_coefficients, rectification_matrix,
+projection_matrix) with one more mapping, ``extrinsics``, in the layout of
+config/camera_extrinsics.yaml (parent_frame, child_frame, translation [m], rotation row-major
+base_link <- camera_optical_frame, plate_surface_z [m]). ROS tools that read camera_info ignore
+the extra key. ``load_calibration`` reads it, ``save_calibration`` writes it;
+``load_camera_model`` still reads the two separate config files.
 """
 
 from __future__ import annotations
@@ -16,7 +24,10 @@ import numpy as np
 import yaml
 
 
-class CameraModelError(Exception):
+from weld_perception.errors import PerceptionError
+
+
+class CameraModelError(PerceptionError):
     """A calibration file is missing or has a bad value (named in the text)."""
 
 
@@ -122,7 +133,10 @@ def load_camera_model(camera_info: str | os.PathLike | None = None,
     info_path = pathlib.Path(camera_info or config_dir() / 'camera_info.yaml')
     ext_path = pathlib.Path(extrinsics or config_dir() / 'camera_extrinsics.yaml')
     info = _read_yaml(info_path)
-    ext = _read_yaml(ext_path)
+    if extrinsics is None and isinstance(info.get('extrinsics'), dict):
+        ext = info['extrinsics']                     # a calibration file: one YAML for both
+    else:
+        ext = _read_yaml(ext_path)
     try:
         width, height = int(info['image_width']), int(info['image_height'])
     except (KeyError, TypeError, ValueError):
@@ -149,3 +163,31 @@ def load_camera_model(camera_info: str | os.PathLike | None = None,
                        rotation=rot, translation=trans,
                        plate_surface_z=float(ext.get('plate_surface_z', 0.0)),
                        camera_name=str(info.get('camera_name', 'camera')))
+
+
+def load_calibration(path: str | os.PathLike) -> CameraModel:
+    """Read a calibration file (camera_info YAML with an ``extrinsics`` block, module doc)."""
+    path = pathlib.Path(path)
+    if not isinstance(_read_yaml(path).get('extrinsics'), dict):
+        raise CameraModelError(f'{path}: no extrinsics mapping; a calibration file is a '
+                               'camera_info YAML plus extrinsics: {translation, rotation, '
+                               'plate_surface_z}')
+    return load_camera_model(camera_info=path)
+
+
+def save_calibration(model: CameraModel, path: str | os.PathLike,
+                     comment: str = '') -> pathlib.Path:
+    """Write a model as one calibration file that ``load_calibration`` reads back."""
+    path = pathlib.Path(path)
+    data = model.camera_info_dict()
+    data['extrinsics'] = {
+        'parent_frame': 'base_link', 'child_frame': 'camera_optical_frame',
+        'translation': [float(v) for v in model.translation],
+        'rotation': [float(v) for v in np.asarray(model.rotation).ravel()],
+        'plate_surface_z': float(model.plate_surface_z),
+    }
+    header = ''.join(f'# {line}\n' for line in comment.splitlines())
+    path.write_text(header + '# weld_perception calibration file: camera_info (ROS layout) + '
+                    'extrinsics (camera pose in base_link, plate plane)\n'
+                    + yaml.safe_dump(data, sort_keys=False))
+    return path
