@@ -1,0 +1,780 @@
+"""Synthetic overhead-camera scenes of steel plates on a welding table, with exact ground truth.
+
+Pure numpy/OpenCV (no rclpy). What the paper's fixed 1.3 MP camera (AL-Karkhi et al. 2022)
+would see: two steel plates on a table meeting at a butt (or T) gap of 0.3-3 mm, textured with
+mill scale, brushing, rust, scratches, chalk and marker lines that are not the seam, tack welds
+bridging the gap, uneven lighting, vignetting, lens blur and sensor noise; noisy scenes add arc
+flash, glare blobs and spatter streaks (the paper's Figure 12).
+
+How the ground truth stays exact: the scene is defined on the plate plane in base_link metres.
+Every pixel is mapped through the calibrated camera (``CameraModel.pixel_to_plate``, lens
+distortion included) to the plate point it sees, and the plates, the gap and the textures are
+shaded as functions of that point. The gap is where the signed distance to the seam centreline is
+below ``gap_m / 2``, antialiased over the pixel's footprint. The ground-truth centreline in
+pixels is ``CameraModel.project`` of the same base_link polyline, so both agree to the camera
+model's precision.
+
+Determinism: a scene's static part is drawn from ``numpy.random.default_rng(seed)`` and each
+frame's noise, flicker and flash from ``default_rng([seed, frame_index])``; the same spec and
+camera give the same bytes. Camera and plates are still; only noise, flicker, glare intensity
+and (in noisy scenes) arc flash and spatter change from frame to frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+
+from weld_perception.camera_model import CameraModel, load_camera_model
+
+LAYOUTS = ('horizontal', 'vertical', 'oblique', 't_joint', 'curved', 'no_joint', 'empty_table')
+
+# The plate area under the camera [m, base_link]; the same numbers as the workspace in
+# weld_kinematics config/arm.yaml (a test checks they agree). Copied, not imported, so the
+# renderer does not depend on the kinematics package.
+WORKSPACE_X = (0.15, 0.35)
+WORKSPACE_Y = (-0.12, 0.12)
+GAP_RANGE_M = (0.3e-3, 3.0e-3)
+SEAM_LENGTH_RANGE_M = (0.100, 0.200)
+IMAGE_MARGIN_PX = 16.0          # seam ends must lie at least this far inside the image
+
+# SeamPath constants (weld_msgs/msg/SeamPath.msg), repeated so the renderer needs no ROS import.
+ORIENTATION_UNKNOWN = 0
+ORIENTATION_HORIZONTAL = 1
+ORIENTATION_VERTICAL = 2
+ORIENTATION_OBLIQUE = 3
+ORIENTATION_CURVED = 4
+JOINT_UNKNOWN = 0
+JOINT_BUTT = 1
+JOINT_T = 2
+
+N_SEAM_POINTS = 41              # ground-truth polyline samples, start to end
+
+
+class SceneError(ValueError):
+    """A scene specification has a bad value (named in the text)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneSpec:
+    """One scene: plates, seam and noise. Lengths in metres on the plate plane (base_link).
+
+    The seam runs from ``seam_start`` to ``seam_end`` (x, y in base_link), straight or, with
+    ``bulge_m`` != 0, along a circular arc whose sagitta is ``bulge_m`` (positive to the left of
+    start -> end). Plate A lies left of the seam, plate B right; ``plate_width_m`` are their
+    widths across the chord. Butt joints: both plates are exactly as long as the seam, so the
+    joint begins and ends at the plates' end edges. T joint: plate A (the bar of the T) overhangs
+    the seam by ``t_overhang_m`` before its start and after its end; plate B (the stem) butts
+    against A's side. ``no_joint``: one plate over the footprint of the pair, no gap.
+    ``empty_table``: no plates.
+    """
+
+    name: str
+    layout: str
+    gap_m: float = 1.0e-3                              # [m] butt gap width
+    seam_start: tuple[float, float] = (0.25, 0.08)     # [m] base_link x, y
+    seam_end: tuple[float, float] = (0.25, -0.08)      # [m] base_link x, y
+    bulge_m: float = 0.0                               # [m] arc sagitta; 0 = straight
+    plate_width_m: tuple[float, float] = (0.065, 0.065)  # [m] plate A (left), plate B (right)
+    t_overhang_m: tuple[float, float] = (0.04, 0.04)   # [m] T joint bar beyond start / end
+    flash: bool = False                                # arc flash in some frames
+    flash_fraction: float = 0.4                        # [0..1] share of frames with a flash
+    glare: bool = False                                # specular glare blobs
+    spatter: bool = False                              # spatter streaks (in flash frames)
+    rust: float = 0.2                                  # [0..1] rusty share of the plates
+    mill_scale: float = 0.6                            # [0..1] mill-scale strength
+    tack_welds: int = 3                                # tack welds bridging the gap
+    marker_lines: bool = True                          # chalk and marker lines on the plates
+    noise_sigma: float = 2.0                           # [DN] sensor read noise, 8-bit levels
+    seed: int = 0
+    fps: float = 10.0                                  # [Hz]
+    n_frames: int = 30
+    description: str = ''
+
+    def __post_init__(self):
+        if self.layout not in LAYOUTS:
+            raise SceneError(f'{self.name}: layout {self.layout!r} is not one of {LAYOUTS}')
+        if self.has_seam and not GAP_RANGE_M[0] <= self.gap_m <= GAP_RANGE_M[1]:
+            raise SceneError(f'{self.name}: gap_m {self.gap_m!r} outside {GAP_RANGE_M} m')
+        if not (self.fps > 0 and math.isfinite(self.fps)):
+            raise SceneError(f'{self.name}: fps {self.fps!r} must be a positive number [Hz]')
+        if int(self.n_frames) != self.n_frames or self.n_frames < 1:
+            raise SceneError(f'{self.name}: n_frames {self.n_frames!r} must be an integer >= 1')
+        if not 0.0 <= self.flash_fraction <= 1.0:
+            raise SceneError(f'{self.name}: flash_fraction {self.flash_fraction!r} not in 0..1')
+        if min(self.plate_width_m) <= 0.0:
+            raise SceneError(f'{self.name}: plate_width_m {self.plate_width_m!r} must be > 0')
+        if self.layout == 't_joint' and self.bulge_m != 0.0:
+            raise SceneError(f'{self.name}: a t_joint seam must be straight, bulge_m '
+                             f'{self.bulge_m!r}')
+        if self.layout == 'curved' and self.bulge_m == 0.0:
+            raise SceneError(f'{self.name}: a curved layout needs bulge_m != 0')
+        chord = float(np.hypot(*np.subtract(self.seam_end, self.seam_start)))
+        if self.layout != 'empty_table' and chord < 1e-3:
+            raise SceneError(f'{self.name}: seam_start {self.seam_start} and seam_end '
+                             f'{self.seam_end} coincide')
+        if self.has_seam:
+            length = self.seam_length_m
+            if not SEAM_LENGTH_RANGE_M[0] <= length <= SEAM_LENGTH_RANGE_M[1]:
+                raise SceneError(f'{self.name}: seam length {length * 1e3:.1f} mm outside '
+                                 f'{SEAM_LENGTH_RANGE_M[0] * 1e3:.0f}..'
+                                 f'{SEAM_LENGTH_RANGE_M[1] * 1e3:.0f} mm')
+            if abs(self.bulge_m) >= chord / 2:
+                raise SceneError(f'{self.name}: bulge_m {self.bulge_m!r} must be below half the '
+                                 f'chord ({chord / 2:.4f} m)')
+            pts = self.seam_polyline()
+            bad = ((pts[:, 0] < WORKSPACE_X[0]) | (pts[:, 0] > WORKSPACE_X[1])
+                   | (pts[:, 1] < WORKSPACE_Y[0]) | (pts[:, 1] > WORKSPACE_Y[1]))
+            if np.any(bad):
+                p = pts[np.argmax(bad)]
+                raise SceneError(f'{self.name}: seam point ({p[0]:.4f}, {p[1]:.4f}) m lies '
+                                 f'outside the workspace x {WORKSPACE_X} y {WORKSPACE_Y}')
+
+    @property
+    def has_seam(self) -> bool:
+        return self.layout not in ('no_joint', 'empty_table')
+
+    @property
+    def joint_type(self) -> int:
+        if not self.has_seam:
+            return JOINT_UNKNOWN
+        return JOINT_T if self.layout == 't_joint' else JOINT_BUTT
+
+    @property
+    def seam_length_m(self) -> float:
+        """[m] arc length of the seam centreline."""
+        pts = self.seam_polyline(513)
+        return float(np.sum(np.hypot(*np.diff(pts[:, :2], axis=0).T)))
+
+    def _frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Chord frame: origin seam_start, unit d along the chord, unit n to its left, length."""
+        p0 = np.asarray(self.seam_start, dtype=float)
+        chord = np.asarray(self.seam_end, dtype=float) - p0
+        length = float(np.hypot(*chord))
+        d = chord / length
+        return p0, d, np.array([-d[1], d[0]]), length
+
+    def seam_polyline(self, n: int = N_SEAM_POINTS) -> np.ndarray:
+        """(n, 2) [m] base_link x, y of the seam centreline, start to end (even in u)."""
+        p0, d, nrm, length = self._frame()
+        t = np.linspace(0.0, 1.0, n)
+        if self.bulge_m == 0.0:
+            u, v = t * length, np.zeros(n)
+        else:
+            h = self.bulge_m
+            radius = (length ** 2 / 4 + h ** 2) / (2 * h)          # signed
+            cu, cv = length / 2, h - radius
+            a0 = math.atan2(-cv, -cu)
+            a1 = math.atan2(-cv, length - cu)
+            if abs(a1 - a0) > math.pi:                              # take the short way round
+                a1 += -2 * math.pi if a1 > a0 else 2 * math.pi
+            ang = a0 + t * (a1 - a0)
+            u = cu + abs(radius) * np.cos(ang)
+            v = cv + abs(radius) * np.sin(ang)
+        return p0 + u[:, None] * d + v[:, None] * nrm
+
+
+def standard_scenes() -> list[SceneSpec]:
+    """The bundled scenes (the bags in bags/ are made from these), in a fixed order."""
+
+    def along(centre, angle_deg, length):
+        """Seam start/end through centre (x, y) [m] at an image angle (0 = image u axis)."""
+        # image u = base -y, image v = base -x (down); image angle up from u (counter-clockwise
+        # on screen) -> base direction (sin a, -cos a)
+        a = math.radians(angle_deg)
+        d = np.array([math.sin(a), -math.cos(a)])
+        c = np.asarray(centre)
+        return tuple((c - d * length / 2).round(6)), tuple((c + d * length / 2).round(6))
+
+    s_h, e_h = along((0.255, 0.0), 2.0, 0.160)
+    s_v, e_v = along((0.250, 0.012), 91.5, 0.150)
+    s_o, e_o = along((0.250, 0.000), 35.0, 0.170)
+    s_t, e_t = along((0.275, 0.000), -3.0, 0.120)
+    s_c, e_c = along((0.250, 0.000), 6.0, 0.150)
+    s_n, e_n = along((0.248, -0.004), -7.0, 0.165)
+    s_p, e_p = along((0.252, 0.000), 12.0, 0.150)
+    return [
+        SceneSpec('horizontal', 'horizontal', gap_m=1.2e-3, seam_start=s_h, seam_end=e_h,
+                  seed=101, description='butt joint along the image rows, 1.2 mm gap'),
+        SceneSpec('vertical', 'vertical', gap_m=2.0e-3, seam_start=s_v, seam_end=e_v,
+                  plate_width_m=(0.070, 0.075), rust=0.5, seed=102,
+                  description='butt joint along the image columns, 2.0 mm gap, rusty plates'),
+        SceneSpec('oblique', 'oblique', gap_m=0.8e-3, seam_start=s_o, seam_end=e_o,
+                  plate_width_m=(0.050, 0.050), seed=103,
+                  description='butt joint at 35 deg in the image, 0.8 mm gap'),
+        SceneSpec('t_joint', 't_joint', gap_m=1.5e-3, seam_start=s_t, seam_end=e_t,
+                  plate_width_m=(0.060, 0.100), t_overhang_m=(0.050, 0.055), seed=104,
+                  description="T joint: the stem plate's end edge meets the bar plate's side"),
+        SceneSpec('curved', 'curved', gap_m=1.0e-3, seam_start=s_c, seam_end=e_c,
+                  bulge_m=0.014, plate_width_m=(0.060, 0.060), seed=105,
+                  description='butt joint along a circular arc (14 mm sagitta), 1.0 mm gap'),
+        SceneSpec('noisy_flash', 'horizontal', gap_m=1.5e-3, seam_start=s_n, seam_end=e_n,
+                  flash=True, glare=True, spatter=True, rust=0.4, seed=106,
+                  description='horizontal butt joint with arc flash, glare and spatter '
+                              '(Figure 12 of the paper)'),
+        SceneSpec('narrow_gap', 'oblique', gap_m=0.3e-3, seam_start=s_p, seam_end=e_p,
+                  plate_width_m=(0.060, 0.055), mill_scale=0.9, seed=107,
+                  description='butt joint at 12 deg, 0.3 mm gap (the narrowest)'),
+        SceneSpec('no_joint', 'no_joint', seam_start=s_h, seam_end=e_h, seed=108,
+                  description='negative: one plate with chalk and marker lines, no joint'),
+        SceneSpec('empty_table', 'empty_table', seed=109,
+                  description='negative: the welding table with no plates'),
+    ]
+
+
+def scene_by_name(name: str) -> SceneSpec:
+    """The standard scene called name; SceneError naming the known ones otherwise."""
+    for spec in standard_scenes():
+        if spec.name == name:
+            return spec
+    raise SceneError(f'no standard scene {name!r}; known: '
+                     f'{[s.name for s in standard_scenes()]}')
+
+
+@dataclasses.dataclass
+class RenderedFrame:
+    """One rendered image and its ground truth."""
+
+    image: np.ndarray          # (H, W, 3) uint8 BGR
+    seam_px: np.ndarray        # (N, 2) [px] centreline u, v in the distorted image; (0, 2) if none
+    seam_base: np.ndarray      # (N, 3) [m] centreline in base_link on the plate surface
+    gap_m: float               # [m] gap width (0 without a seam)
+    gap_px: float              # [px] mean gap width in the image (0 without a seam)
+    has_seam: bool
+    joint_type: int            # SeamPath.JOINT_*
+    orientation: int           # SeamPath.ORIENTATION_*
+    frame_index: int
+    time_s: float              # [s] frame_index / fps
+    flash: bool                # this frame has an arc flash
+    scene: str                 # SceneSpec.name
+
+
+# --------------------------------------------------------------------------------------------
+# caches: pixel -> plate maps per camera, static scene layers per (spec, camera)
+
+def _camera_key(camera: CameraModel) -> tuple:
+    return (camera.width, camera.height, camera.camera_matrix.tobytes(),
+            camera.distortion.tobytes(), camera.rotation.tobytes(),
+            camera.translation.tobytes(), camera.plate_surface_z)
+
+
+@dataclasses.dataclass
+class _PlateMap:
+    x: np.ndarray              # (H, W) float64 [m] base_link x seen by each pixel
+    y: np.ndarray              # (H, W) float64 [m]
+    pixel_m: np.ndarray        # (H, W) float32 [m] side of a pixel's footprint on the plate
+
+
+_MAP_CACHE: dict[tuple, _PlateMap] = {}
+_BASE_CACHE: dict[tuple, '_SceneBase'] = {}
+_DEFAULT_CAMERA: list[CameraModel] = []
+
+
+def _plate_map(camera: CameraModel) -> _PlateMap:
+    key = _camera_key(camera)
+    if key not in _MAP_CACHE:
+        h, w = camera.height, camera.width
+        vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
+        pts = camera.pixel_to_plate(np.column_stack([uu.ravel(), vv.ravel()]))
+        x = pts[:, 0].reshape(h, w)
+        y = pts[:, 1].reshape(h, w)
+        # footprint: sqrt of the area spanned by the map's derivatives along u and v
+        xu, xv = np.gradient(x, axis=1), np.gradient(x, axis=0)
+        yu, yv = np.gradient(y, axis=1), np.gradient(y, axis=0)
+        pixel_m = np.sqrt(np.abs(xu * yv - xv * yu)).astype(np.float32)
+        if len(_MAP_CACHE) >= 2:
+            _MAP_CACHE.pop(next(iter(_MAP_CACHE)))
+        _MAP_CACHE[key] = _PlateMap(x, y, pixel_m)
+    return _MAP_CACHE[key]
+
+
+def _coverage(sd: np.ndarray, pixel_m: np.ndarray) -> np.ndarray:
+    """Area coverage [0..1] of a region from its signed distance (outside positive) [m]."""
+    return np.clip(0.5 - sd / pixel_m, 0.0, 1.0).astype(np.float32)
+
+
+def _smooth(sd: np.ndarray, softness_m: float) -> np.ndarray:
+    return np.clip(0.5 - sd / softness_m, 0.0, 1.0).astype(np.float32)
+
+
+class _Geometry:
+    """The scene's regions as signed distance functions on the plate plane (outside > 0) [m]."""
+
+    def __init__(self, spec: SceneSpec):
+        self.spec = spec
+        if spec.layout == 'empty_table':
+            return
+        self.p0, self.d, self.n, self.length = spec._frame()
+        h = spec.bulge_m
+        if h != 0.0:
+            self.radius = (self.length ** 2 / 4 + h ** 2) / (2 * h)
+            self.centre = (self.length / 2, h - self.radius)
+        wa, wb = spec.plate_width_m
+        margin = abs(h) + 0.005
+        lo, hi = 0.0, self.length
+        if spec.layout == 't_joint':
+            lo, hi = -spec.t_overhang_m[0], self.length + spec.t_overhang_m[1]
+        # rectangles in chord coordinates: (u0, u1, v0, v1)
+        if spec.layout == 'no_joint':
+            self.plates = [((0.0, self.length, -wb, wa), 0)]
+        else:
+            self.plates = [((lo, hi, min(0.0, h) - margin, wa + max(0.0, h)), +1),
+                           ((0.0, self.length, -wb + min(0.0, h), max(0.0, h) + margin), -1)]
+
+    def local(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Chord coordinates (u along, v left) [m] of base_link points."""
+        dx, dy = x - self.p0[0], y - self.p0[1]
+        return dx * self.d[0] + dy * self.d[1], dx * self.n[0] + dy * self.n[1]
+
+    def to_base(self, u, v) -> tuple[Any, Any]:
+        return (self.p0[0] + u * self.d[0] + v * self.n[0],
+                self.p0[1] + u * self.d[1] + v * self.n[1])
+
+    def seam_distance(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Signed distance to the seam centreline, positive on plate A's side [m]."""
+        if self.spec.bulge_m == 0.0:
+            return v
+        h = self.spec.bulge_m
+        return math.copysign(1.0, h) * (np.hypot(u - self.centre[0], v - self.centre[1])
+                                        - abs(self.radius))
+
+    @staticmethod
+    def rect_sd(u, v, rect) -> np.ndarray:
+        u0, u1, v0, v1 = rect
+        return np.maximum(np.maximum(u0 - u, u - u1), np.maximum(v0 - v, v - v1))
+
+    def plate_sd(self, u, v, index: int) -> np.ndarray:
+        rect, side = self.plates[index]
+        sd = self.rect_sd(u, v, rect)
+        if side:
+            s = self.seam_distance(u, v)
+            sd = np.maximum(sd, self.spec.gap_m / 2 - side * s)
+        return sd
+
+    def gap_band_sd(self, u, v) -> np.ndarray:
+        """The floor seen through the gap: the band around the seam between the plates."""
+        s = self.seam_distance(u, v)
+        return np.maximum(np.abs(s) - (self.spec.gap_m / 2 + 0.5e-3),
+                          np.maximum(-u, u - self.length))
+
+
+@dataclasses.dataclass
+class _SceneBase:
+    image: np.ndarray          # (H, W, 3) float32 BGR, lit and blurred, before flicker/noise
+    seam_px: np.ndarray
+    seam_base: np.ndarray
+    gap_px: float
+    orientation: int
+    flash_px: np.ndarray       # (2,) [px] where the arc flash (if any) appears
+    glare: list                # (u, v, sx, sy, angle_deg, amplitude)
+
+
+def _noise_layer(rng: np.random.Generator, pm: _PlateMap, cell_m: float,
+                 bounds: tuple[float, float, float, float],
+                 along: tuple[float, float] | None = None, stretch: float = 1.0) -> np.ndarray:
+    """Smooth value noise (mean 0, ~unit sd) defined on the plate plane, sampled per pixel.
+
+    :param cell_m: noise cell size [m] (across the grain for anisotropic noise)
+    :param bounds: x0, x1, y0, y1 [m] of the area it must cover
+    :param along: unit grain direction (x, y) for brushed, anisotropic noise; None = isotropic
+    :param stretch: cell length along the grain / across it
+    """
+    x0, x1, y0, y1 = bounds
+    if along is None:
+        a, b = pm.x - x0, pm.y - y0
+        na, nb = (x1 - x0) / cell_m, (y1 - y0) / cell_m
+        ca, cb = cell_m, cell_m
+    else:
+        # rotated frame; extents cover the bounding box diagonal
+        half = math.hypot(x1 - x0, y1 - y0) / 2
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        dx, dy = pm.x - cx, pm.y - cy
+        a = dx * along[0] + dy * along[1] + half
+        b = -dx * along[1] + dy * along[0] + half
+        na, nb = 2 * half / (cell_m * stretch), 2 * half / cell_m
+        ca, cb = cell_m * stretch, cell_m
+    grid = rng.standard_normal((int(na) + 4, int(nb) + 4)).astype(np.float32)
+    map_b = (b / cb + 1.0).astype(np.float32)       # remap: map1 = column, map2 = row
+    map_a = (a / ca + 1.0).astype(np.float32)
+    out = cv2.remap(grid, map_b, map_a, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
+    return out * 1.6            # cubic interpolation of unit noise has sd ~0.6
+
+
+def _fbm(rng, pm, bounds, cells_m, weights) -> np.ndarray:
+    out = np.zeros(pm.x.shape, np.float32)
+    for cell, weight in zip(cells_m, weights):
+        out += weight * _noise_layer(rng, pm, cell, bounds)
+    return out / math.sqrt(sum(w * w for w in weights))
+
+
+def _project_polyline(camera: CameraModel, xy: np.ndarray) -> np.ndarray:
+    pts = np.column_stack([xy, np.full(len(xy), camera.plate_surface_z)])
+    return camera.project(pts)
+
+
+def _draw_lines(layer: np.ndarray, camera: CameraModel, segments: list, width_m: float,
+                pixel_m: float, value: float = 1.0) -> None:
+    """Draw base_link polylines (each (k, 2) [m]) antialiased into a float32 layer."""
+    thick = max(1, int(round(width_m / pixel_m)))
+    for xy in segments:
+        px = _project_polyline(camera, np.asarray(xy))
+        pts = np.round(px * 16).astype(np.int32).reshape(-1, 1, 2)      # shift=4: 1/16 px
+        cv2.polylines(layer, [pts], False, float(value), thick, cv2.LINE_AA, shift=4)
+
+
+def _segment(p, angle, length, k=8) -> np.ndarray:
+    t = np.linspace(0, length, k)[:, None]
+    return np.asarray(p) + t * np.array([math.cos(angle), math.sin(angle)])
+
+
+def _orientation(spec: SceneSpec, seam_px: np.ndarray) -> int:
+    if not spec.has_seam:
+        return ORIENTATION_UNKNOWN
+    if spec.bulge_m != 0.0:
+        return ORIENTATION_CURVED
+    du, dv = seam_px[-1] - seam_px[0]
+    angle = abs(math.degrees(math.atan2(dv, du))) % 180.0
+    angle = min(angle, 180.0 - angle)                  # 0..90 from the u axis
+    if angle <= 10.0:
+        return ORIENTATION_HORIZONTAL
+    if angle >= 80.0:
+        return ORIENTATION_VERTICAL
+    return ORIENTATION_OBLIQUE
+
+
+def _check_in_image(spec: SceneSpec, camera: CameraModel, seam_px: np.ndarray) -> None:
+    m = IMAGE_MARGIN_PX
+    inside = ((seam_px[:, 0] >= m) & (seam_px[:, 0] <= camera.width - 1 - m)
+              & (seam_px[:, 1] >= m) & (seam_px[:, 1] <= camera.height - 1 - m))
+    if not np.all(inside):
+        p = seam_px[np.argmin(inside)]
+        raise SceneError(f'{spec.name}: seam pixel ({p[0]:.1f}, {p[1]:.1f}) lies outside the '
+                         f'{camera.width}x{camera.height} image (margin {m} px)')
+
+
+def _build_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
+    rng = np.random.default_rng(spec.seed)
+    pm = _plate_map(camera)
+    h, w = pm.x.shape
+    bounds = (float(pm.x.min()) - 0.01, float(pm.x.max()) + 0.01,
+              float(pm.y.min()) - 0.01, float(pm.y.max()) + 0.01)
+    mpp = float(np.median(pm.pixel_m))
+    geo = _Geometry(spec)
+
+    # --- table: painted, worn steel with a 50 mm grid of 16 mm holes and old spatter
+    tone = _fbm(rng, pm, bounds, (0.06, 0.015, 0.004, 0.0008), (1.0, 0.6, 0.35, 0.25))
+    table_bgr = np.array([72.0, 76.0, 74.0]) * rng.uniform(0.85, 1.1)
+    img = (table_bgr[None, None, :] * (1.0 + 0.11 * tone)[..., None]).astype(np.float32)
+    ox, oy = rng.uniform(0, 0.05, 2)
+    hx = np.mod(pm.x - ox, 0.05) - 0.025
+    hy = np.mod(pm.y - oy, 0.05) - 0.025
+    holes = _coverage(np.hypot(hx, hy) - 0.008, pm.pixel_m)
+    img *= (1.0 - 0.75 * holes)[..., None]
+    dots = np.zeros((h, w), np.float32)
+    for _ in range(160):
+        u, v = rng.uniform(0, w), rng.uniform(0, h)
+        cv2.circle(dots, (int(u * 16), int(v * 16)), int(rng.uniform(1.0, 3.5) * 16),
+                   float(rng.choice([-0.5, 0.6])), -1, cv2.LINE_AA, shift=4)
+    img *= (1.0 + dots)[..., None]
+
+    seam_base = np.zeros((0, 3))
+    seam_px = np.zeros((0, 2))
+    gap_px = 0.0
+    if spec.layout != 'empty_table':
+        u, v = geo.local(pm.x, pm.y)
+        u = u.astype(np.float32)
+        v = v.astype(np.float32)
+        light_dir = rng.uniform(-1, 1, 2)
+        light_dir = 0.004 * light_dir / np.linalg.norm(light_dir)     # [m] shadow offset
+        su, sv = geo.local(pm.x - light_dir[0], pm.y - light_dir[1])
+        shadow = np.zeros((h, w), np.float32)
+        for i in range(len(geo.plates)):
+            shadow = np.maximum(shadow, _smooth(geo.plate_sd(su, sv, i), 0.003))
+        img *= (1.0 - 0.45 * shadow)[..., None]
+        if spec.has_seam:
+            band = _coverage(geo.gap_band_sd(u, v), pm.pixel_m)
+            floor = np.float32(0.22) * img
+            img += (floor - img) * band[..., None]
+        for i, (rect, _side) in enumerate(geo.plates):
+            cov = _coverage(geo.plate_sd(u, v, i), pm.pixel_m)
+            colour = _plate_colour(rng, spec, camera, pm, geo, bounds, rect, mpp, cov)
+            img += (colour - img) * cov[..., None]
+        if spec.has_seam:
+            _tack_welds(rng, spec, pm, geo, img, u, v)
+            seam_xy = spec.seam_polyline()
+            seam_base = np.column_stack([seam_xy, np.full(len(seam_xy),
+                                                          camera.plate_surface_z)])
+            seam_px = camera.project(seam_base)
+            _check_in_image(spec, camera, seam_px)
+            gap_px = _gap_px(spec, camera, geo, seam_xy)
+
+    # --- lighting: a broad lamp spot, a gradient across the cell, lens vignetting
+    lamp = np.array([rng.uniform(0.18, 0.32), rng.uniform(-0.1, 0.1)])
+    sigma = rng.uniform(0.08, 0.14)
+    grad = rng.uniform(-1.2, 1.2, 2)
+    light = (0.72 + 0.42 * np.exp(-((pm.x - lamp[0]) ** 2 + (pm.y - lamp[1]) ** 2)
+                                  / (2 * sigma ** 2))
+             + grad[0] * (pm.x - 0.25) + grad[1] * pm.y)
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
+    r2 = ((uu - camera.camera_matrix[0, 2]) ** 2 + (vv - camera.camera_matrix[1, 2]) ** 2) \
+        / float((w / 2) ** 2 + (h / 2) ** 2)
+    vignette = 1.0 - 0.32 * r2 + 0.06 * r2 * r2
+    img *= (light * vignette).astype(np.float32)[..., None]
+    img = cv2.GaussianBlur(img, (0, 0), 0.7)
+
+    if spec.has_seam:
+        t = rng.uniform(0.3, 0.7)
+        flash_xy = spec.seam_polyline(101)[int(t * 100)] + rng.uniform(-0.02, 0.02, 2)
+    else:
+        flash_xy = np.array([rng.uniform(0.2, 0.3), rng.uniform(-0.06, 0.06)])
+    flash_px = _project_polyline(camera, flash_xy[None, :])[0]
+    glare = []
+    if spec.glare:
+        for _ in range(int(rng.integers(3, 6))):
+            glare.append((rng.uniform(0.1, 0.9) * w, rng.uniform(0.1, 0.9) * h,
+                          rng.uniform(8, 40), rng.uniform(4, 18), rng.uniform(0, 180),
+                          rng.uniform(80, 200)))
+    return _SceneBase(image=img, seam_px=seam_px, seam_base=seam_base, gap_px=gap_px,
+                      orientation=_orientation(spec, seam_px), flash_px=flash_px, glare=glare)
+
+
+def _plate_colour(rng, spec, camera, pm, geo, bounds, rect, mpp, cov) -> np.ndarray:
+    """(H, W, 3) float32 BGR of one plate: steel, mill scale, brushing, rust, lines."""
+    h, w = pm.x.shape
+    grey = rng.uniform(128, 165)
+    base = np.array([grey * 1.02, grey, grey * 0.97], np.float32)
+    mill = _fbm(rng, pm, bounds, (0.03, 0.008, 0.002), (1.0, 0.7, 0.4))
+    mill_mask = np.clip(0.5 + 0.9 * mill, 0, 1) * spec.mill_scale
+    mill_bgr = np.array([98, 92, 86], np.float32)
+    angle = math.atan2(geo.d[1], geo.d[0]) + rng.choice([0.0, math.pi / 2]) \
+        + rng.uniform(-0.05, 0.05)
+    brush = _noise_layer(rng, pm, 0.00035, bounds, (math.cos(angle), math.sin(angle)), 40.0)
+    grain = _noise_layer(rng, pm, 0.0006, bounds)
+    col = base[None, None, :] * (1 - mill_mask[..., None]) + mill_bgr * mill_mask[..., None]
+    col *= (1.0 + 0.055 * brush + 0.03 * grain)[..., None]
+    if spec.rust > 0:
+        rust_n = _fbm(rng, pm, bounds, (0.025, 0.007, 0.0015), (1.0, 0.6, 0.4))
+        thr = np.quantile(rust_n[cov > 0.5], 1.0 - spec.rust) if np.any(cov > 0.5) else 9.0
+        rust_mask = np.clip((rust_n - thr) * 1.2, 0, 1)
+        rust_tex = 1.0 + 0.2 * _noise_layer(rng, pm, 0.0008, bounds) \
+            + 0.1 * _noise_layer(rng, pm, 0.004, bounds)
+        rust_bgr = np.array([62, 84, 112], np.float32)
+        col += (rust_bgr * rust_tex[..., None] - col) * (0.6 * rust_mask)[..., None]
+    # scratches: faint bright hairlines, anywhere on the plate, any direction
+    lines = np.zeros((h, w), np.float32)
+    u0, u1, v0, v1 = rect
+    for _ in range(int(rng.integers(15, 35))):
+        p = geo.to_base(rng.uniform(u0, u1), rng.uniform(v0, v1))
+        _draw_lines(lines, camera, [_segment(p, rng.uniform(0, math.pi * 2),
+                                             rng.uniform(0.005, 0.045))],
+                    0.0001, mpp, rng.uniform(0.25, 0.6))
+    col *= (1.0 + lines)[..., None]
+    if spec.marker_lines:
+        # soapstone line roughly parallel to the seam but 15-30 mm away, broken chalk
+        chalk = np.zeros((h, w), np.float32)
+        side = 1 if abs(v1) > abs(v0) else -1
+        off = side * rng.uniform(0.015, 0.03)
+        if v0 + 0.005 < off < v1 - 0.005:
+            us = rng.uniform(u0, u0 + 0.3 * (u1 - u0))
+            ue = rng.uniform(u0 + 0.6 * (u1 - u0), u1)
+            t = np.linspace(us, ue, 12)
+            xy = np.column_stack(geo.to_base(t, off + rng.normal(0, 0.0004, 12)
+                                             + 0.02 * math.sin(rng.uniform(-0.08, 0.08))
+                                             * (t - us)))
+            _draw_lines(chalk, camera, [xy], 0.0015, mpp, 1.0)
+            chalk *= np.clip(0.65 + 0.5 * _noise_layer(rng, pm, 0.002, bounds), 0, 1)
+            col += (np.array([215, 222, 226], np.float32) - col) * (0.8 * chalk)[..., None]
+        # black marker: a cross and a short cut line across the plate
+        ink = np.zeros((h, w), np.float32)
+        cu, cv_ = rng.uniform(u0 + 0.02, u1 - 0.02), rng.uniform(v0 + 0.01, v1 - 0.01)
+        arm = rng.uniform(0.006, 0.01)
+        a = rng.uniform(0, math.pi)
+        segs = []
+        for aa in (a, a + math.pi / 2):
+            c = np.array(geo.to_base(cu, cv_))
+            dvec = np.array([math.cos(aa), math.sin(aa)]) * arm
+            segs.append(np.linspace(c - dvec, c + dvec, 6))
+        p = geo.to_base(rng.uniform(u0, u1), rng.uniform(v0, v1))
+        segs.append(_segment(p, math.atan2(geo.d[1], geo.d[0]) + rng.uniform(0.6, 1.2),
+                             rng.uniform(0.025, 0.045)))
+        _draw_lines(ink, camera, segs, 0.0009, mpp, 1.0)
+        col += (np.array([48, 40, 36], np.float32) - col) * (0.9 * ink)[..., None]
+    return col
+
+
+def _tack_welds(rng, spec, pm, geo, img, u, v) -> None:
+    """Short convex beads bridging the gap, with a heat-tint ring around each."""
+    n = spec.tack_welds
+    if n <= 0:
+        return
+    ts = (np.arange(n) + 0.5) / n + rng.uniform(-0.25, 0.25, n) / n
+    seam = spec.seam_polyline(401)
+    for t in ts:
+        i = int(np.clip(t, 0.02, 0.98) * 400)
+        p = seam[i]
+        tan = seam[min(i + 1, 400)] - seam[max(i - 1, 0)]
+        tan /= np.linalg.norm(tan)
+        half_len = rng.uniform(0.0025, 0.004)
+        half_w = spec.gap_m / 2 + rng.uniform(0.002, 0.0032)
+        dx, dy = pm.x - p[0], pm.y - p[1]
+        a = (dx * tan[0] + dy * tan[1]) / half_len
+        b = (-dx * tan[1] + dy * tan[0]) / half_w
+        r = np.sqrt(a * a + b * b).astype(np.float32)
+        near = r < 2.2
+        if not np.any(near):
+            continue
+        rows, cols = np.nonzero(near)
+        r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+        rr = r[r0:r1, c0:c1]
+        pix = pm.pixel_m[r0:r1, c0:c1]
+        cov = _coverage((rr - 1.0) * min(half_len, half_w), pix)
+        ring = np.clip(1.0 - np.abs(rr - 1.45) / 0.5, 0, 1) * 0.5
+        patch = img[r0:r1, c0:c1]
+        tint = np.array([120, 105, 70], np.float32)           # straw/blue heat tint
+        patch += (tint - patch) * (ring * (1 - cov))[..., None]
+        rough = 1.0 + 0.18 * rng.standard_normal(rr.shape).astype(np.float32)
+        bead = np.array([105, 108, 112], np.float32) \
+            * ((0.7 + 0.7 * np.clip(1 - rr * rr, 0, 1)) * rough)[..., None]
+        patch += (bead - patch) * cov[..., None]
+
+
+def _gap_px(spec, camera, geo, seam_xy) -> float:
+    """Mean gap width in the image [px]: the seam normal's gap segment, projected."""
+    k = len(seam_xy)
+    tan = np.gradient(seam_xy, axis=0)
+    tan /= np.linalg.norm(tan, axis=1)[:, None]
+    nrm = np.column_stack([-tan[:, 1], tan[:, 0]])
+    a = _project_polyline(camera, seam_xy + nrm * spec.gap_m / 2)
+    b = _project_polyline(camera, seam_xy - nrm * spec.gap_m / 2)
+    return float(np.mean(np.hypot(*(a - b).T))) if k else 0.0
+
+
+def _scene_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
+    key = (spec, _camera_key(camera))
+    if key not in _BASE_CACHE:
+        if len(_BASE_CACHE) >= 3:
+            _BASE_CACHE.pop(next(iter(_BASE_CACHE)))
+        _BASE_CACHE[key] = _build_base(spec, camera)
+    return _BASE_CACHE[key]
+
+
+def _blob(img: np.ndarray, u: float, v: float, sx: float, sy: float, angle_deg: float,
+          bgr: np.ndarray) -> None:
+    """Add an elliptical Gaussian blob (sigmas [px]) of peak colour bgr, in a window."""
+    h, w = img.shape[:2]
+    ext = 3.5 * max(sx, sy)
+    r0, r1 = max(0, int(v - ext)), min(h, int(v + ext) + 1)
+    c0, c1 = max(0, int(u - ext)), min(w, int(u + ext) + 1)
+    if r0 >= r1 or c0 >= c1:
+        return
+    yy, xx = np.mgrid[r0:r1, c0:c1].astype(np.float32)
+    ca, sa = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
+    a = ((xx - u) * ca + (yy - v) * sa) / sx
+    b = (-(xx - u) * sa + (yy - v) * ca) / sy
+    g = np.exp(-0.5 * (a * a + b * b))
+    img[r0:r1, c0:c1] += g[..., None] * bgr
+
+
+def render_frame(spec: SceneSpec, frame_index: int,
+                 camera: CameraModel | None = None) -> RenderedFrame:
+    """Render frame frame_index of a scene, with its ground truth.
+
+    :param spec: the scene
+    :param frame_index: 0-based frame number; its time is frame_index / spec.fps [s]
+    :param camera: the camera to render through; None for load_camera_model()
+    :return: the image (uint8 BGR, camera.height x camera.width) and the exact seam
+    """
+    if camera is None:
+        if not _DEFAULT_CAMERA:
+            _DEFAULT_CAMERA.append(load_camera_model())
+        camera = _DEFAULT_CAMERA[0]
+    if int(frame_index) != frame_index or frame_index < 0:
+        raise SceneError(f'{spec.name}: frame_index {frame_index!r} must be an integer >= 0')
+    frame_index = int(frame_index)
+    base = _scene_base(spec, camera)
+    rng = np.random.default_rng([spec.seed, frame_index])
+    t = frame_index / spec.fps
+    gain = 1.0 + 0.012 * math.sin(2 * math.pi * 1.7 * t) + 0.006 * rng.standard_normal()
+    img = base.image * np.float32(gain)
+    for (u, v, sx, sy, ang, amp) in base.glare:
+        a = amp * (0.75 + 0.5 * rng.random())
+        _blob(img, u, v, sx, sy, ang, np.array([a, a, a * 0.97], np.float32))
+    flash = bool(spec.flash and rng.random() < spec.flash_fraction)
+    if flash:
+        fu, fv = base.flash_px + rng.normal(0, 6, 2)
+        power = rng.uniform(0.6, 1.0)
+        img *= np.float32(1.0 + 0.35 * power)                       # the arc lights the cell
+        _blob(img, fu, fv, 160 * power, 140 * power, 0, np.array([120, 110, 100],
+                                                                 np.float32) * power)
+        _blob(img, fu, fv, 45 * power, 40 * power, 0, np.array([400, 380, 340],
+                                                               np.float32) * power)
+        _blob(img, fu, fv, 12, 10, 0, np.array([900, 900, 900], np.float32))
+        if spec.spatter:
+            streaks = np.zeros(img.shape[:2], np.float32)
+            for _ in range(int(rng.integers(15, 45))):
+                ang = rng.uniform(0, 2 * math.pi)
+                r_start = rng.uniform(10, 120)
+                length = rng.uniform(20, 220)
+                k = 5
+                for j in range(k):
+                    r_a = r_start + length * j / k
+                    r_b = r_start + length * (j + 1) / k
+                    pa = (fu + r_a * math.cos(ang), fv + r_a * math.sin(ang))
+                    pb = (fu + r_b * math.cos(ang + 0.02), fv + r_b * math.sin(ang + 0.02))
+                    cv2.line(streaks, (int(pa[0] * 16), int(pa[1] * 16)),
+                             (int(pb[0] * 16), int(pb[1] * 16)),
+                             float(220 * (1 - j / k) * rng.uniform(0.6, 1.0)),
+                             int(rng.integers(1, 3)), cv2.LINE_AA, shift=4)
+            streaks = cv2.GaussianBlur(streaks, (0, 0), 0.6)
+            img += streaks[..., None] * np.array([0.55, 0.85, 1.0], np.float32)
+    # sensor: shot noise (variance ~ signal) plus read noise, per channel, then 8-bit
+    noise = rng.standard_normal(img.shape, dtype=np.float32)
+    np.clip(img, 0.0, 255.0, out=img)
+    sigma = np.sqrt(np.float32(spec.noise_sigma ** 2) + np.float32(0.06) * img)
+    img += noise * sigma
+    image = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    return RenderedFrame(image=image, seam_px=base.seam_px.copy(),
+                         seam_base=base.seam_base.copy(),
+                         gap_m=spec.gap_m if spec.has_seam else 0.0,
+                         gap_px=base.gap_px, has_seam=spec.has_seam,
+                         joint_type=spec.joint_type, orientation=base.orientation,
+                         frame_index=frame_index, time_s=t, flash=flash, scene=spec.name)
+
+
+def ground_truth_msg(frame: RenderedFrame, stamp: Any = None) -> Any:
+    """The frame's ground truth as a weld_msgs/SeamPath (frame base_link, confidence 1).
+
+    :param stamp: builtin_interfaces/Time, or a time in seconds [s], or None for frame.time_s
+    """
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import Point, Point32
+    from weld_msgs.msg import SeamPath
+    msg = SeamPath()
+    if stamp is None:
+        stamp = frame.time_s
+    if isinstance(stamp, Time):
+        msg.header.stamp = stamp
+    else:
+        ns = int(round(float(stamp) * 1e9))
+        msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    msg.header.frame_id = 'base_link'
+    msg.found = bool(frame.has_seam)
+    msg.reason = (f'ground truth of scene {frame.scene}' if frame.has_seam
+                  else f'ground truth: scene {frame.scene} has no joint')
+    if frame.has_seam:
+        msg.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+                      for p in frame.seam_base]
+        msg.image_points = [Point32(x=float(p[0]), y=float(p[1]), z=0.0)
+                            for p in frame.seam_px]
+    msg.gap_width = float(frame.gap_m)
+    msg.gap_width_px = float(frame.gap_px)
+    msg.confidence = 1.0
+    msg.orientation = int(frame.orientation)
+    msg.joint_type = int(frame.joint_type)
+    msg.stability = 0.0
+    msg.frames_used = 1
+    return msg
