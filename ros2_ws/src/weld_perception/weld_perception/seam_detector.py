@@ -251,15 +251,16 @@ class DetectorConfig:
     """Parameters of ``SeamDetector`` (lengths in full-resolution pixels unless named)."""
 
     polarity: str = 'dark'            # 'dark': the gap is darker than the plates; 'bright'
-    coarse_size: int = 320            # [px] the coarse image's long side is at most this
-    max_gap_px: float = 30.0          # [px] widest gap expected
-    min_length_frac: float = 0.2      # [1] shortest joint, as a fraction of the image's short side
-    min_contrast: float = 0.18        # [1] gap darker than the plates by at least this fraction
-    coarse_contrast: float = 0.15     # [1] relative top-hat threshold in the coarse search
+    coarse_size: int = 640            # [px] the coarse image's long side is at most this
+    max_gap_px: float = 20.0          # [px] widest gap expected
+    min_length_frac: float = 0.3      # [1] shortest joint, as a fraction of the image's short side
+    min_contrast: float = 0.25        # [1] gap darker than the plates by at least this fraction
+    coarse_contrast: float = 0.3      # [1] line-strength threshold in the coarse search
     station_step_px: float = 8.0      # [px] spacing of the full-resolution profiles
     bridge_frac: float = 0.12         # [1] longest bridged stretch (tack welds), of short side
     straight_tol_px: float = 1.2      # [px] a seam whose stations stay this close is straight
     min_valid_frac: float = 0.5       # [1] stations that must show the gap along the joint
+    max_candidates: int = 4           # [1] candidate joints checked at full resolution
 
 
 @dataclasses.dataclass
@@ -305,176 +306,388 @@ class SeamDetector:
         segments = self._segments(small, scale)
         if not segments:
             return no_seam('no dark line-like structure in the image', self.name)
-        chain = self._best_chain(segments, cfg.bridge_frac * short_side / scale)
-        chain_len = sum(s.extent for s in chain) * scale
-        if chain_len < min_len:
-            return no_seam(f'longest line-like structure is {chain_len:.0f} px, shorter than '
-                           f'the minimum joint length {min_len:.0f} px', self.name)
-        coarse = _chain_centreline(chain, step=max(2.0, cfg.station_step_px / scale))
-        coarse_full = (coarse + 0.5) * scale - 0.5
-        return self._refine(image, coarse_full, scale, min_len, short_side)
+        chains = self._chains(segments, cfg.bridge_frac * short_side / scale)
+        best, reasons = None, []
+        for chain in chains[:self.config.max_candidates]:
+            chain_len = sum(s.extent for s in chain) * scale
+            if chain_len < min_len:
+                reasons.append(f'longest line-like structure is {chain_len:.0f} px, shorter '
+                               f'than the minimum joint length {min_len:.0f} px')
+                continue
+            coarse = _chain_centreline(chain, step=max(2.0, cfg.station_step_px / scale))
+            coarse_full = (coarse + 0.5) * scale - 0.5
+            result = self._refine(image, coarse_full, scale, min_len, short_side)
+            if not result.found:
+                reasons.append(result.reason)
+            elif best is None or result.confidence * result.length_px > \
+                    best.confidence * best.length_px:
+                best = result
+        if best is not None:
+            return best
+        return no_seam(reasons[0] if reasons else 'no candidate joint', self.name)
 
     # ------------------------------------------------------------------ coarse search
-    def _segments(self, small: np.ndarray, scale: int) -> list[_Segment]:
+    def line_strength(self, small: np.ndarray, scale: int) -> np.ndarray:
+        """Relative top-hat of the coarse image averaged along the best of 4 directions [1].
+
+        The black top-hat (closing - image) keeps only dark structures narrower than the
+        widest gap; dividing by the closing makes it a fraction of the local plate brightness,
+        the same in dim and bright light. Averaging along a short line (the paper's line
+        filter, at the coarse scale) keeps long thin lines and weakens texture.
+        """
         cfg = self.config
         radius = max(2, int(math.ceil(cfg.max_gap_px / scale / 2.0)) + 1)
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * radius + 1, 2 * radius + 1))
         if cfg.polarity == 'dark':
             ref = cv2.morphologyEx(small, cv2.MORPH_CLOSE, kernel)
             hat = cv2.subtract(ref, small)
         else:
-            ref = cv2.morphologyEx(small, cv2.MORPH_OPEN, kernel)
-            hat = cv2.subtract(small, ref)
-            ref = small
-        # Relative darkness: the same gap reads the same in dim and in bright light.
+            hat = cv2.subtract(small, cv2.morphologyEx(small, cv2.MORPH_OPEN, kernel))
+            ref = cv2.dilate(small, kernel)
         rel = hat.astype(np.float32) / np.maximum(ref, 12).astype(np.float32)
-        binary = (rel > cfg.coarse_contrast).astype(np.uint8)
+        best = None
+        for line_kernel in _LINE_KERNELS:
+            resp = cv2.filter2D(rel, -1, line_kernel, borderType=cv2.BORDER_REPLICATE)
+            best = resp if best is None else np.maximum(best, resp)
+        return best
+
+    def _segments(self, small: np.ndarray, scale: int) -> list[_Segment]:
+        """Elongated connected structures of the thresholded line strength (coarse px)."""
+        cfg = self.config
+        strength = self.line_strength(small, scale)
+        binary = (strength > cfg.coarse_contrast).astype(np.uint8)
         count, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
         if count <= 1:
             return []
-        span = np.hypot(stats[1:, cv2.CC_STAT_WIDTH], stats[1:, cv2.CC_STAT_HEIGHT])
-        keep = np.nonzero(span >= 6.0)[0] + 1
+        # Second moments of every component at once (no Python loop over components).
+        vs, us = np.nonzero(labels)
+        labs = labels[vs, us]
+        w = np.bincount(labs, minlength=count).astype(float)
+        w[0] = 1.0
+        su = np.bincount(labs, us, count) / w
+        sv = np.bincount(labs, vs, count) / w
+        cuu = np.bincount(labs, us.astype(float) ** 2, count) / w - su ** 2
+        cvv = np.bincount(labs, vs.astype(float) ** 2, count) / w - sv ** 2
+        cuv = np.bincount(labs, us.astype(float) * vs, count) / w - su * sv
+        tr, det = cuu + cvv, cuu * cvv - cuv ** 2
+        disc = np.sqrt(np.maximum(tr ** 2 / 4 - det, 0))
+        l1, l2 = tr / 2 + disc, np.maximum(tr / 2 - disc, 0)
+        extent = np.sqrt(12 * l1) + 1.0                   # a uniform bar of this length
+        width = w / extent
+        contrast = np.bincount(labs, strength[vs, us], count) / w
+        max_width = cfg.max_gap_px / scale + 3.0
+        keep = np.nonzero((extent >= 6.0) & (width <= max_width) & (extent >= 3.0 * width))[0]
+        keep = keep[keep > 0]
         if len(keep) == 0:
             return []
-        vs, us = np.nonzero(np.isin(labels, keep)) if len(keep) < count - 1 else \
-            np.nonzero(labels)
-        labs = labels[vs, us]
+        keep = keep[np.argsort(-(extent[keep] * contrast[keep]))][:40]
         order = np.argsort(labs, kind='stable')
-        vs, us, labs = vs[order], us[order], labs[order]
-        weights = rel[vs, us]
-        bounds = np.searchsorted(labs, keep)
-        ends = np.searchsorted(labs, keep, side='right')
+        sorted_labs = labs[order]
         segments = []
-        for start, stop in zip(bounds, ends):
-            pts = np.column_stack([us[start:stop], vs[start:stop]]).astype(float)
-            if len(pts) < 4:
-                continue
-            centre = pts.mean(axis=0)
-            cov = np.cov((pts - centre).T)
-            evals, evecs = np.linalg.eigh(cov)
-            direction = evecs[:, 1]
+        for lab in keep:
+            lo, hi = np.searchsorted(sorted_labs, [lab, lab + 1])
+            idx = order[lo:hi]
+            pts = np.column_stack([us[idx], vs[idx]]).astype(float)
+            theta = 0.5 * math.atan2(2 * cuv[lab], cuu[lab] - cvv[lab])
+            direction = np.array([math.cos(theta), math.sin(theta)])
+            centre = np.array([su[lab], sv[lab]])
             proj = (pts - centre) @ direction
-            extent = float(proj.max() - proj.min()) + 1.0
-            width = float(len(pts)) / extent
-            if extent < 6.0 or width > max(3.0, 0.35 * extent):
-                continue
             mid = centre + 0.5 * (proj.max() + proj.min()) * direction
             segments.append(_Segment(points=pts, centre=mid, direction=direction,
-                                     extent=extent, width=width,
-                                     contrast=float(weights[start:stop].mean())))
+                                     extent=float(proj.max() - proj.min()) + 1.0,
+                                     width=float(width[lab]), contrast=float(contrast[lab])))
         return segments
 
-    def _best_chain(self, segments: list[_Segment], bridge: float) -> list[_Segment]:
-        """The joint: segments chained end to end across short breaks, best scoring chain."""
-        ranked = sorted(segments, key=lambda s: s.extent * s.contrast, reverse=True)
-        best, best_score = [ranked[0]], -1.0
-        for seed in ranked[:6]:
-            chain = [seed]
-            used = {id(seed)}
+    def _chains(self, segments: list[_Segment], bridge: float) -> list[list[_Segment]]:
+        """Candidate joints: segments chained end to end across short breaks (tack welds).
+
+        Seeded from the strongest segments; returned best scoring (length x contrast) first,
+        each set of segments once.
+        """
+        n = len(segments)
+        dirs = np.array([s.direction for s in segments])
+        ends = np.array([s.ends() for s in segments])               # (n, 2 ends, 2)
+        score = np.array([s.extent * s.contrast for s in segments])
+        cos_max = math.cos(math.radians(25))
+        chains, seen = [], set()
+        for seed in np.argsort(-score)[:8]:
+            members = [int(seed)]
+            used = np.zeros(n, bool)
+            used[seed] = True
             for forward in (True, False):
                 while True:
-                    tip_seg = chain[-1] if forward else chain[0]
-                    a, b = tip_seg.ends()
-                    # the chain's outward direction at this tip
-                    direction = _chain_direction(chain, forward)
+                    tip_index = members[-1] if forward else members[0]
+                    direction = _chain_direction([segments[i] for i in members], forward)
+                    a, b = ends[tip_index]
                     tip = b if np.dot(b - a, direction) > 0 else a
-                    nxt = None
-                    nxt_cost = float('inf')
-                    for seg in segments:
-                        if id(seg) in used:
-                            continue
-                        if abs(float(np.dot(seg.direction, direction))) < math.cos(
-                                math.radians(25)):
-                            continue
-                        e1, e2 = seg.ends()
-                        near = e1 if np.linalg.norm(e1 - tip) < np.linalg.norm(e2 - tip) else e2
-                        gap_vec = near - tip
-                        along = float(np.dot(gap_vec, direction))
-                        lateral = abs(float(np.cross(direction, gap_vec)))
-                        if along < -2.0 or along > bridge or lateral > 2.0 + 0.15 * along:
-                            continue
-                        cost = along + 4.0 * lateral
-                        if cost < nxt_cost:
-                            nxt, nxt_cost = seg, cost
-                    if nxt is None:
+                    gap_vec = ends - tip                                 # (n, 2, 2)
+                    dist = np.hypot(gap_vec[..., 0], gap_vec[..., 1])
+                    near = np.argmin(dist, axis=1)
+                    vec = gap_vec[np.arange(n), near]
+                    along = vec @ direction
+                    lateral = np.abs(vec[:, 0] * direction[1] - vec[:, 1] * direction[0])
+                    ok = (~used & (np.abs(dirs @ direction) >= cos_max) & (along >= -2.0)
+                          & (along <= bridge) & (lateral <= 2.0 + 0.15 * np.abs(along)))
+                    if not ok.any():
                         break
-                    used.add(id(nxt))
+                    cost = np.where(ok, along + 4.0 * lateral, np.inf)
+                    nxt = int(np.argmin(cost))
+                    used[nxt] = True
                     if forward:
-                        chain.append(nxt)
+                        members.append(nxt)
                     else:
-                        chain.insert(0, nxt)
-            score = sum(s.extent * s.contrast for s in chain)
-            if score > best_score:
-                best, best_score = chain, score
-        return best
+                        members.insert(0, nxt)
+            key = frozenset(members)
+            if key in seen:
+                continue
+            seen.add(key)
+            chains.append((float(score[members].sum()), [segments[i] for i in members]))
+        chains.sort(key=lambda c: -c[0])
+        return [c[1] for c in chains]
 
     # ------------------------------------------------------------------ refinement
     def _refine(self, image: np.ndarray, coarse: np.ndarray, scale: int, min_len: float,
                 short_side: float) -> SeamResult:
         cfg = self.config
-        stations, normals = _resample(coarse, cfg.station_step_px)
+        step = cfg.station_step_px
+        stations, normals = _resample(coarse, step)
         if len(stations) < 3:
             return no_seam('candidate too short to measure', self.name)
-        half = int(math.ceil(max(cfg.max_gap_px * 0.75, 2.5 * scale) + 6))
-        prof = _sample_profiles(image, stations, normals, half)
-        centre_off, gap, contrast, valid = _measure_profiles(prof, half, cfg.min_contrast,
-                                                             search=2.0 * scale + 2)
+        measure = _ProfileMeasure(image, cfg, search=2.0 * scale + 2)
+        centres, gap, contrast, valid, sides = measure(stations, normals)
         n_valid = int(valid.sum())
         if n_valid < 3:
             return no_seam(f'candidate not confirmed at full resolution: {n_valid} of '
                            f'{len(stations)} profiles show two plate edges with a gap between',
                            self.name)
-        centres = stations + normals * centre_off[:, None]
-        run = _longest_run(valid, max_break=int(cfg.bridge_frac * short_side /
-                                                cfg.station_step_px))
-        if run is None:
-            return no_seam('no continuous stretch of gap', self.name)
-        lo, hi = run
+        max_break = int(cfg.bridge_frac * short_side / step)
+        lo, hi = _longest_run(valid, max_break=max_break)
         sel = np.arange(lo, hi + 1)
-        sel_valid = sel[valid[sel]]
-        length = float(np.sum(np.hypot(*np.diff(centres[sel_valid], axis=0).T)))
-        if length < min_len:
-            return no_seam(f'gap confirmed over {length:.0f} px only (minimum joint length '
-                           f'{min_len:.0f} px)', self.name)
-        frac = len(sel_valid) / float(len(sel))
+        frac = float(valid[sel].mean())
         if frac < cfg.min_valid_frac:
             return no_seam(f'gap seen at only {frac:.0%} of the stations along the candidate',
                            self.name)
-        pts = centres[sel_valid]
-        # Outliers (spatter on the edge, a scratch crossing): far from a smooth curve.
-        smooth = _smooth_polyline(pts, window=5)
-        resid = np.hypot(*(pts - smooth).T)
-        inlier = resid < max(2.0, 4.0 * float(np.median(resid)) + 0.5)
-        pts = pts[inlier]
-        gaps = gap[sel_valid][inlier]
-        # Straight or not: the largest distance of stations from their best line.
+        keep = sel[valid[sel]]
+        pts, gaps, cons = centres[keep], gap[keep], contrast[keep]
+        # Orient each side level along the candidate's own station order.
+        side_levels = sides[keep]
+        # Follow the joint past the coarse candidate's ends (parts the coarse search missed,
+        # or a curve), then locate each end to a pixel.
+        n_checked = len(sel)
+        for forward in (False, True):
+            ref = side_levels[-8:] if forward else side_levels[:8]
+            ext = _extend(measure, pts if forward else pts[::-1], step, max_break, image.shape,
+                          np.median(ref, axis=0) if forward else np.median(ref, axis=0)[::-1])
+            e_pts, e_gap, e_con, checked = ext
+            n_checked += checked
+            if len(e_pts):
+                if forward:
+                    pts = np.vstack([pts, e_pts])
+                    gaps, cons = np.concatenate([gaps, e_gap]), np.concatenate([cons, e_con])
+                else:
+                    pts = np.vstack([e_pts[::-1], pts])
+                    gaps = np.concatenate([e_gap[::-1], gaps])
+                    cons = np.concatenate([e_con[::-1], cons])
+        pts, gaps, cons, resid = _reject_outliers(pts, gaps, cons)
+        length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+        if length < min_len:
+            return no_seam(f'gap confirmed over {length:.0f} px only (minimum joint length '
+                           f'{min_len:.0f} px)', self.name)
+        frac = min(1.0, len(pts) * step / max(length + step, 1.0))
         centre = pts.mean(axis=0)
         _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
         direction = vt[0]
-        normal = np.array([-direction[1], direction[0]])
-        dev = (pts - centre) @ normal
+        dev = (pts - centre) @ np.array([-direction[1], direction[0]])
         if np.percentile(np.abs(dev), 95) <= cfg.straight_tol_px:
-            t = (pts - centre) @ direction
-            n_out = max(2, int(round((t.max() - t.min()) / 50.0)) + 1)
-            ts = np.linspace(t.min(), t.max(), n_out)
-            poly = centre + ts[:, None] * direction
+            poly = _fit_line(pts)
         else:
-            poly = _smooth_polyline(pts, window=7)
+            poly = _smooth_polyline(pts, window=5)
         poly = _order(poly)
         poly[:, 0] = np.clip(poly[:, 0], 0.0, image.shape[1] - 1.0)
         poly[:, 1] = np.clip(poly[:, 1], 0.0, image.shape[0] - 1.0)
-        mean_contrast = float(np.mean(contrast[sel_valid]))
+        mean_contrast = float(np.mean(cons))
+        rms_resid = float(np.sqrt(np.mean(resid ** 2)))
         confidence = float(np.clip(frac, 0, 1) * np.clip(mean_contrast / 0.4, 0, 1)
-                           * np.clip(1.5 - float(np.std(dev)) / 2.0, 0, 1) ** 0.5)
+                           * np.clip(1.25 - rms_resid / 2.0, 0, 1))
         orientation = classify_orientation(poly, straight_tol_px=max(2.0, cfg.straight_tol_px))
-        half_gap = 0.5 * float(np.median(gaps))
+        gap_px = float(np.median(gaps))
         pn = _normals_of(poly)
-        edges = (poly - pn * half_gap, poly + pn * half_gap)
+        edges = (poly - pn * gap_px / 2, poly + pn * gap_px / 2)
+        joint = _joint_type(measure, poly, gap_px)
         note = '' if frac > 0.95 else f'gap bridged or hidden at {1 - frac:.0%} of the joint'
-        return SeamResult(found=True, reason=note, polyline_px=poly,
-                          gap_px=float(np.median(gaps)), orientation=orientation,
-                          joint_type=JOINT_BUTT, confidence=min(1.0, confidence),
-                          edges_px=edges, detector=self.name)
+        return SeamResult(found=True, reason=note, polyline_px=poly, gap_px=gap_px,
+                          orientation=orientation, joint_type=joint,
+                          confidence=min(1.0, confidence), edges_px=edges, detector=self.name)
+
+
+class _ProfileMeasure:
+    """Measures gap centre, width and contrast at stations of one full-resolution image."""
+
+    def __init__(self, image: np.ndarray, cfg: DetectorConfig, search: float):
+        self.image = image
+        self.cfg = cfg
+        self.search = search
+        self.half = int(math.ceil(max(cfg.max_gap_px * 0.75, search) + 8))
+
+    def __call__(self, stations: np.ndarray, normals: np.ndarray):
+        """Centres (K, 2) [px], gap (K,) [px], contrast (K,), valid (K,), sides (K, 2) [grey].
+
+        sides: the grey level of the plate left and right of the gap (along the normal).
+        """
+        prof = _sample_profiles(self.image, stations, normals, self.half)
+        off, width, contrast, valid, sides = _measure_profiles(
+            prof, self.half, self.cfg.min_contrast, search=self.search,
+            max_width=self.cfg.max_gap_px)
+        h, w = self.image.shape[:2]
+        inside = ((stations[:, 0] >= 1) & (stations[:, 0] <= w - 2) & (stations[:, 1] >= 1)
+                  & (stations[:, 1] <= h - 2))
+        return stations + normals * off[:, None], width, contrast, valid & inside, sides
+
+    def level(self, points: np.ndarray) -> np.ndarray:
+        """Mean grey level of 5 x 5 px patches around points (K, 2) [px]."""
+        offs = np.stack(np.meshgrid(np.arange(-2, 3), np.arange(-2, 3)), -1).reshape(-1, 2)
+        grid = (points[:, None, :] + offs[None]).astype(np.float32)
+        vals = cv2.remap(self.image, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(np.float32)
+        if vals.ndim == 3:
+            vals = vals[..., :3] @ _GRAY_WEIGHTS
+        return vals.mean(axis=1)
+
+
+def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: int,
+            shape: tuple, ref_sides: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                           int]:
+    """Follow the joint beyond pts[-1] in chunks, re-aiming along the last stations.
+
+    A station counts only when both sides still look like the plates beside the confirmed
+    joint (at least 65 % of their grey level): past a plate's end, the table edge, a shadow
+    or a hole is not the joint.
+
+    :return: new centres (M, 2), their gaps and contrasts, and how many stations were checked
+    """
+    h, w = shape[:2]
+    out_pts, out_gap, out_con = [], [], []
+    track = list(pts[-8:])
+    misses, checked = 0, 0
+    while misses <= max_break:
+        recent = np.array(track[-8:])
+        if len(recent) >= 2:
+            d = recent[-1] - recent[0]
+        else:
+            break
+        d = d / max(float(np.hypot(*d)), 1e-9)
+        start = recent[-1]
+        k = np.arange(1, 9)[:, None]
+        stations = start + k * step * d
+        inside = ((stations[:, 0] >= 0) & (stations[:, 0] <= w - 1) & (stations[:, 1] >= 0)
+                  & (stations[:, 1] <= h - 1))
+        if not inside[0]:
+            break
+        stations = stations[inside]
+        normals = np.repeat(np.array([[-d[1], d[0]]]), len(stations), axis=0)
+        c, g, con, ok, sides = measure(stations, normals)
+        ok &= np.all(sides >= 0.65 * ref_sides[None, :], axis=1)
+        checked += len(stations)
+        progressed = False
+        for i in range(len(stations)):
+            if ok[i] and np.hypot(*(c[i] - stations[i])) < 0.75 * step:
+                out_pts.append(c[i])
+                out_gap.append(g[i])
+                out_con.append(con[i])
+                track.append(c[i])
+                misses = 0
+                progressed = True
+            else:
+                misses += 1
+                if misses > max_break:
+                    break
+        if not progressed:
+            # no valid station in this chunk: keep aiming straight from the last known point
+            track.append(stations[-1] if len(stations) else start)
+            if len(stations) < 8:
+                break
+    # the misses at the end were not part of the joint; nothing to undo since only valid
+    # centres were kept. Pin the end to a pixel: probe 1 px steps past the last centre.
+    if out_pts or len(pts):
+        last = np.array(out_pts[-1] if out_pts else pts[-1])
+        ref = np.array(track[:-1][-8:] if len(track) > 2 else track)
+        d = ref[-1] - ref[0]
+        if np.hypot(*d) > 0:
+            d = d / np.hypot(*d)
+            probes = last + np.arange(1, int(step) + 1)[:, None] * d
+            inside = ((probes[:, 0] >= 0) & (probes[:, 0] <= w - 1) & (probes[:, 1] >= 0)
+                      & (probes[:, 1] <= h - 1))
+            probes = probes[inside]
+            if len(probes):
+                normals = np.repeat(np.array([[-d[1], d[0]]]), len(probes), axis=0)
+                c, g, con, ok, sides = measure(probes, normals)
+                ok &= np.all(sides >= 0.65 * ref_sides[None, :], axis=1)
+                run = np.argmin(ok) if not ok.all() else len(ok)
+                if run > 0:
+                    out_pts.append(c[run - 1])
+                    out_gap.append(g[run - 1])
+                    out_con.append(con[run - 1])
+    if not out_pts:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0), checked
+    return np.array(out_pts), np.array(out_gap), np.array(out_con), checked
+
+
+def _reject_outliers(pts, gaps, cons):
+    """Drop stations far from a smooth curve through their neighbours (spatter, scratches).
+
+    The residual is measured across the joint only: stations are unevenly spaced where tack
+    welds hide the gap, which shifts a moving average along the joint but not across it.
+    """
+    def across(p):
+        smooth = _smooth_polyline(p, window=7)
+        return np.abs(np.sum((p - smooth) * _normals_of(smooth), axis=1))
+    for _ in range(2):
+        if len(pts) < 5:
+            break
+        resid = across(pts)
+        ok = resid < max(1.5, 4.0 * float(np.median(resid)) + 0.3)
+        pts, gaps, cons = pts[ok], gaps[ok], cons[ok]
+    return pts, gaps, cons, across(pts) if len(pts) >= 3 else np.zeros(len(pts))
+
+
+def _fit_line(pts: np.ndarray) -> np.ndarray:
+    """A straight centreline through pts: Huber line fit, sampled every ~50 px, ends kept."""
+    vx, vy, x0, y0 = cv2.fitLine(pts.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+    d = np.array([vx, vy], float)
+    p0 = np.array([x0, y0], float)
+    t = (pts - p0) @ d
+    n_out = max(2, int(round((t.max() - t.min()) / 50.0)) + 1)
+    ts = np.linspace(t.min(), t.max(), n_out)
+    if t[0] > t[-1]:
+        ts = ts[::-1]
+    return p0 + ts[:, None] * d
+
+
+def _joint_type(measure: _ProfileMeasure, poly: np.ndarray, gap_px: float) -> int:
+    """JOINT_T when one plate runs on past both ends of the joint (the bar of a T).
+
+    Past each end, 15 px out along the joint and 20 px to either side, is there still plate
+    (as bright as beside the joint) or not?
+    """
+    if len(poly) < 2:
+        return JOINT_UNKNOWN
+    side_off = gap_px / 2 + 20.0
+    levels = []
+    for end, nxt in ((poly[0], poly[1]), (poly[-1], poly[-2])):
+        d = end - nxt
+        d = d / max(float(np.hypot(*d)), 1e-9)
+        n = np.array([-d[1], d[0]])
+        inside = np.array([end - 30 * d + n * side_off, end - 30 * d - n * side_off])
+        beyond = np.array([end + 25 * d + n * side_off, end + 25 * d - n * side_off])
+        li, lb = measure.level(inside), measure.level(beyond)
+        continues = lb > 0.8 * li
+        if end is poly[-1] or np.allclose(end, poly[-1]):
+            continues = continues[::-1]            # keep 'left of start -> end' consistent
+        levels.append(continues)
+    (a0, b0), (a1, b1) = levels
+    if (a0 and a1 and not (b0 or b1)) or (b0 and b1 and not (a0 or a1)):
+        return JOINT_T
+    return JOINT_BUTT
 
 
 # ---------------------------------------------------------------------------------------------
@@ -572,6 +785,21 @@ def _resample(poly: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
     return stations, _normals_of(_smooth_polyline(stations, 5))
 
 
+def _line_kernels(length: int = 9) -> list[np.ndarray]:
+    """Normalised line kernels along 0, 45, 90 and 135 deg (the paper's line filter idea)."""
+    kernels = []
+    c = length // 2
+    for k in range(4):
+        kern = np.zeros((length, length), np.float32)
+        for i in range(length):
+            off = i - c
+            u, v = [(c + off, c), (c + off, c + off), (c, c + off), (c + off, c - off)][k]
+            kern[v, u] = 1.0
+        kernels.append(kern / kern.sum())
+    return kernels
+
+
+_LINE_KERNELS = _line_kernels()
 _GRAY_WEIGHTS = np.array([0.114, 0.587, 0.299], np.float32)   # B, G, R
 
 
@@ -591,8 +819,8 @@ def _sample_profiles(image: np.ndarray, stations: np.ndarray, normals: np.ndarra
     return (sampled[:k] + sampled[k:2 * k] + sampled[2 * k:]) / 3.0
 
 
-def _measure_profiles(prof: np.ndarray, half: int, min_contrast: float,
-                      search: float) -> tuple[np.ndarray, ...]:
+def _measure_profiles(prof: np.ndarray, half: int, min_contrast: float, search: float,
+                      max_width: float) -> tuple[np.ndarray, ...]:
     """Sub-pixel gap centre offset, width, contrast and validity of each profile.
 
     The gap is the dark dip nearest the middle; its two edges are the steepest fall before and
@@ -625,11 +853,13 @@ def _measure_profiles(prof: np.ndarray, half: int, min_contrast: float,
     hi_side = _side_level(p, ir + 4, rows, towards=1)
     gap_level = p[rows, dip]
     plate = np.minimum(lo_side, hi_side)
-    contrast = (plate - gap_level) / np.maximum(plate, 12.0)
-    steep = np.minimum(-grad[rows, il], grad[rows, ir])
-    valid = ((contrast >= min_contrast) & (steep >= 0.15 * (plate - gap_level))
-             & (il > 0) & (ir < n - 2) & (width > 0.3))
-    return centre, width, contrast, valid
+    dl, dr = lo_side - gap_level, hi_side - gap_level
+    contrast = np.minimum(dl / np.maximum(lo_side, 12.0), dr / np.maximum(hi_side, 12.0))
+    # Both edges must be sharp steps (plate edges), not a soft shadow or a shading ramp.
+    valid = ((contrast >= min_contrast) & (-grad[rows, il] >= 0.2 * dl)
+             & (grad[rows, ir] >= 0.2 * dr) & (il > 0) & (ir < n - 2) & (width > 0.3)
+             & (width <= max_width))
+    return centre, width, contrast, valid, np.column_stack([lo_side, hi_side])
 
 
 def _parabola(values: np.ndarray, index: np.ndarray, rows: np.ndarray) -> np.ndarray:
