@@ -21,6 +21,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'seam_detector = weld_perception.seam_detector_node:main',
+            'camera_node = weld_perception.camera_node:main',
+            'weld-seam = weld_perception.seam_cli:main',
         ],
     },
 )

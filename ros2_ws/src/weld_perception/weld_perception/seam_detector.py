@@ -899,3 +899,20 @@ def _order(poly: np.ndarray) -> np.ndarray:
     if abs(d[0]) >= abs(d[1]):
         return poly if d[0] >= 0 else poly[::-1].copy()
     return poly if d[1] <= 0 else poly[::-1].copy()
+
+
+def seam_in_base(result: SeamResult, camera) -> tuple[np.ndarray, float]:
+    """The seam on the plate plane in base_link: points (N, 3) [m] and gap width [m].
+
+    :param camera: a weld_perception.camera_model.CameraModel; pixels are undistorted and
+        intersected with the plate plane, so lens distortion and a tilted camera are handled
+    """
+    if not result.found or len(result.polyline_px) == 0:
+        return np.zeros((0, 3)), 0.0
+    points = camera.pixel_to_plate(result.polyline_px)
+    mid = len(result.polyline_px) // 2
+    normal = _normals_of(result.polyline_px)[mid]
+    centre = result.polyline_px[mid]
+    across = camera.pixel_to_plate(np.array([centre - normal * result.gap_px / 2,
+                                             centre + normal * result.gap_px / 2]))
+    return points, float(np.linalg.norm(across[1] - across[0]))

@@ -1,0 +1,198 @@
+"""weld-seam: find seams in image files, and calibrate the camera, from the command line.
+
+  weld-seam detect IMAGE... [--calibration FILE] [--overlay OUT.png] [--json] [--paper]
+  weld-seam calibrate rectangle IMAGE --dx-mm 100 --dy-mm 60 --dz-mm 500
+  weld-seam calibrate checkerboard IMAGE... --cols 9 --rows 6 --square-mm 25 --out info.yaml
+  weld-seam calibrate plate --camera-info info.yaml --points refs.yaml --out calibration.yaml
+
+Images of any size and format OpenCV reads; JPEG EXIF orientation is applied (cv2.imread does
+it by default), so a phone photo is analysed the way it is shown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+import cv2
+import numpy as np
+import yaml
+
+from weld_perception.calibration import (calibrate_checkerboard, plate_pose, rectangle_scale,
+                                         write_camera_info)
+from weld_perception.camera_model import (CameraModel, CameraModelError, load_calibration,
+                                          load_camera_model, save_calibration)
+from weld_perception.errors import PerceptionError
+from weld_perception.overlay import draw_overlay
+from weld_perception.seam_detector import (DetectorConfig, PaperPipeline, SeamDetector,
+                                           seam_in_base)
+
+
+def read_image(path: str) -> np.ndarray:
+    """A bgr8 image from a file, EXIF orientation applied; PerceptionError when unreadable."""
+    image = cv2.imread(path, cv2.IMREAD_COLOR)       # honours EXIF orientation by default
+    if image is None:
+        raise PerceptionError(f'{path}: cannot read the image (missing, or not a format '
+                              'OpenCV reads)')
+    return image
+
+
+def _overlay_path(pattern: str, image_path: str, count: int) -> pathlib.Path:
+    out = pathlib.Path(pattern)
+    if count == 1:
+        return out
+    return out.with_name(f'{out.stem}_{pathlib.Path(image_path).stem}{out.suffix or ".png"}')
+
+
+def detect_command(args) -> int:
+    camera = None
+    if args.calibration:
+        camera = load_calibration(args.calibration)
+    detector = PaperPipeline() if args.paper else SeamDetector(DetectorConfig(
+        polarity=args.polarity, max_gap_px=args.max_gap_px))
+    failures = 0
+    for path in args.images:
+        try:
+            image = read_image(path)
+        except PerceptionError as exc:
+            print(json.dumps({'image': path, 'found': False, 'error': str(exc)}) if args.json
+                  else f'{path}: error: {exc}')
+            failures += 1
+            continue
+        result = detector.detect(image)
+        record = {'image': path, 'width': image.shape[1], 'height': image.shape[0]}
+        record.update(result.to_dict())
+        if camera is not None and result.found:
+            cam = camera
+            if (cam.width, cam.height) != (image.shape[1], image.shape[0]):
+                record['note'] = (f'calibration is for {cam.width}x{cam.height}; metric values '
+                                  f'not given for a {image.shape[1]}x{image.shape[0]} image')
+            else:
+                points, gap_m = seam_in_base(result, cam)
+                record['points_base_m'] = [[round(float(v), 6) for v in p] for p in points]
+                record['gap_m'] = round(gap_m, 7)
+                record['length_m'] = round(float(np.sum(np.linalg.norm(
+                    np.diff(points, axis=0), axis=1))), 6)
+        if args.overlay:
+            out = _overlay_path(args.overlay, path, len(args.images))
+            cv2.imwrite(str(out), draw_overlay(image, result))
+            record['overlay'] = str(out)
+        if args.json:
+            print(json.dumps(record))
+        elif result.found:
+            e = record['endpoints_px']
+            print(f'{path}: seam {record["orientation"]} {record["joint_type"]} from '
+                  f'({e[0]:.1f}, {e[1]:.1f}) to ({e[2]:.1f}, {e[3]:.1f}) px, gap '
+                  f'{result.gap_px:.2f} px'
+                  + (f' = {record["gap_m"] * 1e3:.2f} mm' if 'gap_m' in record else '')
+                  + f', confidence {result.confidence:.2f}')
+        else:
+            print(f'{path}: no seam: {result.reason}')
+    return 1 if failures else 0
+
+
+def rectangle_command(args) -> int:
+    scale = rectangle_scale(read_image(args.image), args.dx_mm / 1e3, args.dy_mm / 1e3,
+                            args.dz_mm / 1e3)
+    print(json.dumps({'mm_per_px_x': scale.metres_per_px_x * 1e3,
+                      'mm_per_px_y': scale.metres_per_px_y * 1e3,
+                      'mm_per_px': scale.metres_per_px * 1e3,
+                      'side_px': list(scale.side_px), 'focal_px': scale.focal_px,
+                      'corners_px': scale.corners_px.round(2).tolist()}))
+    return 0
+
+
+def checkerboard_command(args) -> int:
+    images = [read_image(p) for p in args.images]
+    result = calibrate_checkerboard(images, (args.cols, args.rows), args.square_mm / 1e3)
+    write_camera_info(args.out, result, args.camera_name)
+    print(json.dumps({'out': args.out, 'rms_px': result.rms_px, 'views_used': result.views_used,
+                      'views_rejected': [args.images[i] for i in result.views_rejected],
+                      'camera_matrix': result.camera_matrix.round(3).tolist(),
+                      'distortion': result.distortion.round(5).tolist()}))
+    return 0
+
+
+def plate_command(args) -> int:
+    intr = load_camera_model(camera_info=args.camera_info)
+    refs = yaml.safe_load(pathlib.Path(args.points).read_text())
+    try:
+        pixels = np.array([r['pixel'] for r in refs['points']], float)
+        base = np.array([r['base'] for r in refs['points']], float)
+    except (KeyError, TypeError) as exc:
+        raise PerceptionError(f'{args.points}: expected points: [{{pixel: [u, v], base: [x, y, '
+                              f'z]}}, ...] ({exc})') from None
+    pose = plate_pose(pixels, base, intr.camera_matrix, intr.distortion)
+    model = CameraModel(width=intr.width, height=intr.height,
+                        camera_matrix=intr.camera_matrix, distortion=intr.distortion,
+                        rotation=pose.rotation, translation=pose.translation,
+                        plate_surface_z=float(np.mean(base[:, 2])),
+                        camera_name=intr.camera_name)
+    save_calibration(model, args.out, comment=f'plate pose from {len(pixels)} reference '
+                     f'points: RMS {pose.rms_px:.3f} px, {pose.rms_m * 1e3:.3f} mm on the plate')
+    print(json.dumps({'out': args.out, 'rms_px': pose.rms_px, 'rms_mm': pose.rms_m * 1e3,
+                      'translation_m': pose.translation.round(6).tolist()}))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='weld-seam', description=__doc__.split('\n\n')[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog=__doc__.split('\n\n', 1)[1])
+    sub = parser.add_subparsers(dest='command', required=True)
+    d = sub.add_parser('detect', help='find the seam in image files')
+    d.add_argument('images', nargs='+', metavar='IMAGE', help='image files (any size)')
+    d.add_argument('--calibration', metavar='FILE',
+                   help='calibration file (camera_info YAML + extrinsics): adds the seam in '
+                        'base_link [m] and the gap [m]')
+    d.add_argument('--overlay', metavar='OUT.png',
+                   help='write the annotated image here (OUT_<image>.png for several)')
+    d.add_argument('--json', action='store_true', help='one JSON object per image')
+    d.add_argument('--paper', action='store_true',
+                   help="use the paper's pipeline (the baseline) instead of the detector")
+    d.add_argument('--polarity', choices=['dark', 'bright'], default='dark',
+                   help='dark gap (default) or bright bead')
+    d.add_argument('--max-gap-px', type=float, default=20.0,
+                   help='widest gap expected [px at the image size] (default 20)')
+    d.set_defaults(func=detect_command)
+    c = sub.add_parser('calibrate', help='camera calibration').add_subparsers(
+        dest='method', required=True)
+    r = c.add_parser('rectangle', help="the paper's method: mm per pixel from a rectangle of "
+                     'known size at a known distance')
+    r.add_argument('image')
+    r.add_argument('--dx-mm', type=float, required=True, help='rectangle length [mm]')
+    r.add_argument('--dy-mm', type=float, required=True, help='rectangle width [mm]')
+    r.add_argument('--dz-mm', type=float, required=True,
+                   help='distance from the camera to the rectangle [mm]')
+    r.set_defaults(func=rectangle_command)
+    k = c.add_parser('checkerboard', help='intrinsics and distortion from checkerboard images')
+    k.add_argument('images', nargs='+')
+    k.add_argument('--cols', type=int, required=True, help='inner corners per row')
+    k.add_argument('--rows', type=int, required=True, help='inner corners per column')
+    k.add_argument('--square-mm', type=float, required=True, help='square side [mm]')
+    k.add_argument('--out', required=True, help='camera_info YAML to write')
+    k.add_argument('--camera-name', default='weld_camera')
+    k.set_defaults(func=checkerboard_command)
+    p = c.add_parser('plate', help='camera pose over base_link from reference points on the '
+                     'plate; writes the calibration file')
+    p.add_argument('--camera-info', required=True, help='camera_info YAML (intrinsics)')
+    p.add_argument('--points', required=True,
+                   help='YAML: points: [{pixel: [u, v], base: [x, y, z]}, ...] (px, m)')
+    p.add_argument('--out', required=True, help='calibration file to write')
+    p.set_defaults(func=plate_command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (PerceptionError, CameraModelError, OSError) as exc:
+        print(f'weld-seam: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

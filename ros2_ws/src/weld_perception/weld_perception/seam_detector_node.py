@@ -1,0 +1,302 @@
+"""The seam_detector node: camera images in, weld_msgs/SeamPath in base_link out.
+
+Subscribes /camera/image_raw (mono8, bgr8, rgb8, bgra8, rgba8, mono16), its /compressed
+variant and /camera/camera_info, all with sensor-data QoS. Callbacks only keep the newest frame;
+a worker thread takes it, so a slow frame never builds a backlog (older frames are dropped and
+counted). Per processed frame it publishes /weld/seam_path (found or not, stamped with the
+image's stamp, frame base_link), /weld/seam_image when someone listens, and /diagnostics once a
+second. The detection itself lives in seam_detector / temporal_filter (pure modules).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, Point32
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+from weld_msgs.msg import SeamPath
+from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_IMAGE,
+                           SEAM_PATH, qos_for)
+
+from weld_perception.camera_model import (CameraModel, CameraModelError, load_calibration,
+                                          load_camera_model)
+from weld_perception.errors import ImageConversionError
+from weld_perception.image_conversion import (compressed_to_array, fill_image_msg,
+                                              image_to_array, to_bgr8, to_mono8)
+from weld_perception.overlay import draw_overlay
+from weld_perception.seam_detector import DetectorConfig, SeamDetector, seam_in_base
+from weld_perception.temporal_filter import TemporalFilter
+
+
+def _float(description: str, lo: float, hi: float) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, floating_point_range=[
+        FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
+
+
+def _int(description: str, lo: int, hi: int) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, integer_range=[
+        IntegerRange(from_value=lo, to_value=hi, step=1)])
+
+
+PARAMETERS = {
+    'calibration_file': ('', ParameterDescriptor(
+        description='calibration file (camera_info YAML + extrinsics block); empty: the '
+                    "package's config/camera_info.yaml and config/camera_extrinsics.yaml",
+        read_only=True)),
+    'use_camera_info': (True, ParameterDescriptor(
+        description='take intrinsics from /camera/camera_info when it arrives (the pose over '
+                    'base_link always comes from the calibration file)')),
+    'polarity': ('dark', ParameterDescriptor(
+        description="'dark': the gap is darker than the plates (black top-hat); 'bright': a "
+                    'bright bead or backlit gap (white top-hat)')),
+    'max_gap_px': (20.0, _float('widest gap expected [px]', 2.0, 200.0)),
+    'min_length_frac': (0.3, _float('shortest joint as a fraction of the image short side '
+                                    '[1]', 0.05, 1.0)),
+    'min_contrast': (0.25, _float('the gap must be darker than both plates by this fraction '
+                                  'of their grey level [1]', 0.02, 0.95)),
+    'coarse_contrast': (0.3, _float('line-strength threshold of the coarse search [1]',
+                                    0.02, 0.95)),
+    'station_step_px': (8.0, _float('spacing of the full-resolution profiles along the seam '
+                                     '[px]', 2.0, 64.0)),
+    'coarse_size': (640, _int('long side of the coarse search image [px]', 64, 4096)),
+    'temporal_window': (9, _int('detections combined by the temporal filter [frames]', 1,
+                                100)),
+    'outlier_px': (4.0, _float('a detection this far (mean) from the filtered seam is a '
+                               'single-frame outlier [px]', 0.5, 500.0)),
+    'hold_frames': (5, _int('frames without a seam during which the filtered seam is kept '
+                            '[frames]', 0, 1000)),
+    'seam_image_scale': (0.5, _float('size of /weld/seam_image relative to the camera image '
+                                     '[1]', 0.05, 1.0)),
+    'diagnostics_period': (1.0, _float('period of /diagnostics [s]', 0.1, 60.0)),
+}
+
+
+class SeamDetectorNode(Node):
+    """Finds the seam in the newest camera frame and publishes it in base_link."""
+
+    def __init__(self, **kwargs):
+        super().__init__('seam_detector', **kwargs)
+        for name, (default, descriptor) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor)
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        self.params = p
+        calib = p['calibration_file']
+        try:
+            self.base_camera = load_calibration(calib) if calib else load_camera_model()
+        except CameraModelError as exc:
+            self.get_logger().error(f'calibration: {exc}; using the package default camera')
+            self.base_camera = load_camera_model()
+        self.camera = self.base_camera
+        self.camera_source = calib or 'package config'
+        self.detector = SeamDetector(DetectorConfig(
+            polarity=p['polarity'], coarse_size=p['coarse_size'], max_gap_px=p['max_gap_px'],
+            min_length_frac=p['min_length_frac'], min_contrast=p['min_contrast'],
+            coarse_contrast=p['coarse_contrast'], station_step_px=p['station_step_px']))
+        self.filter = TemporalFilter(window=p['temporal_window'], outlier_px=p['outlier_px'],
+                                     hold_frames=p['hold_frames'],
+                                     metres_per_px=self._px_to_base)
+        self.seam_pub = self.create_publisher(SeamPath, SEAM_PATH, qos_for(SEAM_PATH))
+        self.image_pub = self.create_publisher(Image, SEAM_IMAGE, qos_for(SEAM_IMAGE))
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
+                                              qos_for(DIAGNOSTICS))
+        self.create_subscription(Image, IMAGE_RAW, self._on_image, qos_for(IMAGE_RAW))
+        self.create_subscription(CompressedImage, IMAGE_COMPRESSED, self._on_image,
+                                 qos_for(IMAGE_COMPRESSED))
+        self.create_subscription(CameraInfo, CAMERA_INFO, self._on_camera_info,
+                                 qos_for(CAMERA_INFO))
+        self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+        self._lock = threading.Condition()
+        self._latest = None
+        self._stop = False
+        self._reported: set[str] = set()
+        self.stats = dict(received=0, processed=0, dropped=0, bad=0, found=0, last_ms=0.0,
+                          last_error='')
+        self._last_result = None
+        self._worker = threading.Thread(target=self._work, name='seam_detector', daemon=True)
+        self._worker.start()
+        self.get_logger().info(f'seam_detector ready: camera {self.camera.width}x'
+                               f'{self.camera.height} from {self.camera_source}')
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_image(self, msg) -> None:
+        with self._lock:
+            if self._latest is not None:
+                self.stats['dropped'] += 1
+            self._latest = msg
+            self.stats['received'] += 1
+            self._lock.notify()
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        if not self.params['use_camera_info']:
+            return
+        k = np.array(msg.k, dtype=float).reshape(3, 3)
+        d = np.array(msg.d, dtype=float)
+        if msg.width == 0 or k[0, 0] <= 0 or msg.distortion_model not in ('plumb_bob', '') \
+                or d.size not in (0, 5, 8):
+            self._report('camera_info', f'ignoring /camera/camera_info: {msg.width}x'
+                         f'{msg.height}, K[0]={k[0, 0]}, model {msg.distortion_model!r} with '
+                         f'{d.size} coefficients')
+            return
+        dist = np.zeros(5) if d.size == 0 else d[:5]
+        cam = self.camera
+        if (cam.width, cam.height) == (msg.width, msg.height) and \
+                np.allclose(cam.camera_matrix, k) and np.allclose(cam.distortion, dist):
+            return
+        self.camera = dataclasses.replace(self.base_camera, width=int(msg.width),
+                                          height=int(msg.height), camera_matrix=k,
+                                          distortion=dist)
+        self.camera_source = 'camera_info topic'
+        self.get_logger().info(f'intrinsics from /camera/camera_info: {msg.width}x'
+                               f'{msg.height}, fx {k[0, 0]:.1f} px')
+
+    # ------------------------------------------------------------------ worker
+    def _work(self) -> None:
+        while True:
+            with self._lock:
+                while self._latest is None and not self._stop:
+                    self._lock.wait(0.5)
+                if self._stop:
+                    return
+                msg, self._latest = self._latest, None
+            try:
+                self._process(msg)
+            except Exception as exc:      # a bug must not kill the worker: report, go on
+                self._report(f'exception {type(exc).__name__}',
+                             f'processing a frame failed: {type(exc).__name__}: {exc}')
+
+    def _decode(self, msg) -> np.ndarray | None:
+        try:
+            if isinstance(msg, CompressedImage):
+                return compressed_to_array(msg)
+            pixels = image_to_array(msg)
+            enc = msg.encoding
+            if enc in ('mono8', '8UC1', 'bgr8', '8UC3'):
+                return pixels
+            return to_mono8(pixels, enc) if enc.startswith(('mono', '16')) else \
+                to_bgr8(pixels, enc)
+        except ImageConversionError as exc:
+            self.stats['bad'] += 1
+            self.stats['last_error'] = str(exc)
+            kind = str(exc).split(':')[0]
+            self._report(f'bad frame {kind}', f'bad frame skipped: {exc}')
+            return None
+
+    def _camera_for(self, shape) -> CameraModel:
+        h, w = shape[:2]
+        cam = self.camera
+        if (cam.width, cam.height) == (w, h):
+            return cam
+        # Same camera, other resolution: scale the intrinsics (reported once).
+        self._report(f'size {w}x{h}', f'image {w}x{h} differs from the calibration '
+                     f'{cam.width}x{cam.height}; scaling the intrinsics')
+        sx, sy = w / cam.width, h / cam.height
+        k = cam.camera_matrix.copy()
+        k[0, :] *= sx
+        k[1, :] *= sy
+        return dataclasses.replace(cam, width=w, height=h, camera_matrix=k)
+
+    def _px_to_base(self, px: np.ndarray) -> np.ndarray:
+        return self._current_camera.pixel_to_plate(px)
+
+    def _process(self, msg) -> None:
+        image = self._decode(msg)
+        if image is None:
+            return
+        t0 = time.perf_counter()
+        self._current_camera = self._camera_for(image.shape)
+        raw = self.detector.detect(image)
+        filtered = self.filter.update(raw)
+        result = filtered.result
+        self.stats['last_ms'] = (time.perf_counter() - t0) * 1e3
+        self.stats['processed'] += 1
+        self.stats['found'] += int(result.found)
+        out = SeamPath()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = 'base_link'
+        out.found = bool(result.found)
+        out.reason = result.reason
+        if result.found:
+            points, gap_m = seam_in_base(result, self._current_camera)
+            out.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
+            out.image_points = [Point32(x=float(u), y=float(v), z=0.0)
+                                for u, v in result.polyline_px]
+            out.gap_width = gap_m
+            out.gap_width_px = float(result.gap_px)
+            out.confidence = float(result.confidence)
+            out.orientation = int(result.orientation)
+            out.joint_type = int(result.joint_type)
+            out.stability = float(filtered.stability_m)
+            out.frames_used = int(filtered.frames_used)
+        self.seam_pub.publish(out)
+        self._last_result = result
+        if self.image_pub.get_subscription_count() > 0:
+            extra = (f'stability {filtered.stability_m * 1e3:.3f} mm over '
+                     f'{filtered.frames_used} frames' if result.found else '')
+            overlay = draw_overlay(image, result, self.params['seam_image_scale'], extra)
+            img_msg = Image()
+            img_msg.header = msg.header
+            fill_image_msg(img_msg, overlay, 'bgr8')
+            self.image_pub.publish(img_msg)
+
+    # ------------------------------------------------------------------ reporting
+    def _report(self, key: str, text: str) -> None:
+        """Log a problem once per kind; it is also counted in /diagnostics."""
+        if key not in self._reported:
+            self._reported.add(key)
+            self.get_logger().warning(text)
+
+    def _publish_diagnostics(self) -> None:
+        s = self.stats
+        status = DiagnosticStatus()
+        status.name = 'seam_detector'
+        status.hardware_id = self.camera.camera_name
+        if s['processed'] == 0:
+            status.level = DiagnosticStatus.WARN
+            status.message = 'no frames processed yet' if not s['bad'] else \
+                f'only bad frames: {s["last_error"]}'
+        elif self._last_result is not None and not self._last_result.found:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'no seam: {self._last_result.reason}'
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = 'seam found'
+        values = dict(frames_received=s['received'], frames_processed=s['processed'],
+                      frames_dropped_newer_arrived=s['dropped'], bad_frames=s['bad'],
+                      seams_found=s['found'], last_frame_ms=f"{s['last_ms']:.2f}",
+                      last_bad_frame=s['last_error'], calibration=self.camera_source)
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self.diag_pub.publish(msg)
+
+    def destroy_node(self):
+        with self._lock:
+            self._stop = True
+            self._lock.notify()
+        self._worker.join(timeout=5.0)
+        return super().destroy_node()
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = SeamDetectorNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
