@@ -86,7 +86,8 @@ def _refine_quad(contour: np.ndarray) -> np.ndarray:
         d = b - a
         length = np.hypot(*d)
         t = ((pts - a) @ d) / length ** 2
-        dist = np.abs(np.cross(d, pts - a)) / length
+        rel = pts - a
+        dist = np.abs(d[0] * rel[:, 1] - d[1] * rel[:, 0]) / length
         sel = pts[(t > 0.1) & (t < 0.9) & (dist < 3.0)]
         if len(sel) < 2:
             sel = np.array([a, b])

@@ -127,7 +127,7 @@ def fill_image_msg(msg, pixels: np.ndarray, encoding: str | None = None):
     msg.is_bigendian = 0
     msg.step = int(pixels.shape[1] * channels * dtype.itemsize)
     data = array.array('B')
-    data.frombytes(pixels.data)                          # memcpy, no per-element Python work
+    data.frombytes(pixels.reshape(-1).view(np.uint8).data)   # one memcpy, no per-element work
     msg.data = data
     return msg
 

@@ -107,7 +107,8 @@ def classify_orientation(polyline_px: np.ndarray, straight_tol_px: float = 2.0,
     length = float(np.hypot(*d))
     if length == 0:
         return ORIENTATION_UNKNOWN
-    dev = np.abs(np.cross(d, polyline_px - p0)) / length
+    rel = polyline_px - p0
+    dev = np.abs(d[0] * rel[:, 1] - d[1] * rel[:, 0]) / length
     if dev.max() > straight_tol_px:
         return ORIENTATION_CURVED
     angle = math.degrees(math.atan2(abs(d[1]), abs(d[0])))
@@ -559,15 +560,16 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
                                                            int]:
     """Follow the joint beyond pts[-1] in chunks, re-aiming along the last stations.
 
-    A station counts only when both sides still look like the plates beside the confirmed
-    joint (at least 65 % of their grey level): past a plate's end, the table edge, a shadow
-    or a hole is not the joint.
+    A station counts only when both sides still look like the plates beside the last confirmed
+    stations (at least 60 % of their grey level, a running reference, so slow changes of light
+    pass): past a plate's end, the table edge, a shadow or a hole is not the joint.
 
     :return: new centres (M, 2), their gaps and contrasts, and how many stations were checked
     """
     h, w = shape[:2]
     out_pts, out_gap, out_con = [], [], []
     track = list(pts[-8:])
+    recent_sides = [np.asarray(ref_sides, float)] * 4
     misses, checked = 0, 0
     while misses <= max_break:
         recent = np.array(track[-8:])
@@ -586,11 +588,13 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
         stations = stations[inside]
         normals = np.repeat(np.array([[-d[1], d[0]]]), len(stations), axis=0)
         c, g, con, ok, sides = measure(stations, normals)
-        ok &= np.all(sides >= 0.65 * ref_sides[None, :], axis=1)
         checked += len(stations)
         progressed = False
         for i in range(len(stations)):
-            if ok[i] and np.hypot(*(c[i] - stations[i])) < 0.75 * step:
+            ref = np.median(recent_sides[-8:], axis=0)
+            if ok[i] and np.hypot(*(c[i] - stations[i])) < 0.75 * step and \
+                    np.all(sides[i] >= 0.6 * ref):
+                recent_sides.append(sides[i])
                 out_pts.append(c[i])
                 out_gap.append(g[i])
                 out_con.append(con[i])
@@ -621,7 +625,8 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
             if len(probes):
                 normals = np.repeat(np.array([[-d[1], d[0]]]), len(probes), axis=0)
                 c, g, con, ok, sides = measure(probes, normals)
-                ok &= np.all(sides >= 0.65 * ref_sides[None, :], axis=1)
+                ok &= np.all(sides >= 0.6 * np.median(recent_sides[-8:], axis=0)[None, :],
+                             axis=1)
                 run = np.argmin(ok) if not ok.all() else len(ok)
                 if run > 0:
                     out_pts.append(c[run - 1])
@@ -664,28 +669,31 @@ def _fit_line(pts: np.ndarray) -> np.ndarray:
 
 
 def _joint_type(measure: _ProfileMeasure, poly: np.ndarray, gap_px: float) -> int:
-    """JOINT_T when one plate runs on past both ends of the joint (the bar of a T).
+    """JOINT_T when the same plate runs on past both ends of the joint (the bar of a T).
 
-    Past each end, 15 px out along the joint and 20 px to either side, is there still plate
-    (as bright as beside the joint) or not?
+    Beyond each end (15 to 45 px out along the joint, 20 px to either side) the grey level is
+    compared with the level beside the joint just inside the end: at least 75 % means the plate
+    continues, under 60 % that it ends. A T needs one side continuing and the other ending, the
+    same side at both ends; anything else is a butt joint.
     """
     if len(poly) < 2:
         return JOINT_UNKNOWN
     side_off = gap_px / 2 + 20.0
-    levels = []
-    for end, nxt in ((poly[0], poly[1]), (poly[-1], poly[-2])):
+    ratios = []
+    # n flips with d between the two ends; sign keeps 'side' fixed to the start -> end direction
+    for end, nxt, sign in ((poly[0], poly[1], -1.0), (poly[-1], poly[-2], 1.0)):
         d = end - nxt
         d = d / max(float(np.hypot(*d)), 1e-9)
         n = np.array([-d[1], d[0]])
-        inside = np.array([end - 30 * d + n * side_off, end - 30 * d - n * side_off])
-        beyond = np.array([end + 25 * d + n * side_off, end + 25 * d - n * side_off])
-        li, lb = measure.level(inside), measure.level(beyond)
-        continues = lb > 0.8 * li
-        if end is poly[-1] or np.allclose(end, poly[-1]):
-            continues = continues[::-1]            # keep 'left of start -> end' consistent
-        levels.append(continues)
-    (a0, b0), (a1, b1) = levels
-    if (a0 and a1 and not (b0 or b1)) or (b0 and b1 and not (a0 or a1)):
+        row = []
+        for side in (1.0, -1.0):
+            off = n * side_off * side * sign
+            inside = measure.level(np.array([end - k * d + off for k in (20, 35, 50)]))
+            beyond = measure.level(np.array([end + k * d + off for k in (15, 30, 45)]))
+            row.append(float(np.median(beyond)) / max(float(np.median(inside)), 1.0))
+        ratios.append(row)
+    (a0, b0), (a1, b1) = ratios
+    if min(a0, a1) >= 0.75 and max(b0, b1) < 0.6 or min(b0, b1) >= 0.75 and max(a0, a1) < 0.6:
         return JOINT_T
     return JOINT_BUTT
 
@@ -856,7 +864,9 @@ def _measure_profiles(prof: np.ndarray, half: int, min_contrast: float, search: 
     dl, dr = lo_side - gap_level, hi_side - gap_level
     contrast = np.minimum(dl / np.maximum(lo_side, 12.0), dr / np.maximum(hi_side, 12.0))
     # Both edges must be sharp steps (plate edges), not a soft shadow or a shading ramp.
-    valid = ((contrast >= min_contrast) & (-grad[rows, il] >= 0.2 * dl)
+    # Both sides are plates: of like brightness (within a factor 2.2), not plate and shadow.
+    alike = np.minimum(lo_side, hi_side) >= 0.45 * np.maximum(lo_side, hi_side)
+    valid = (alike & (contrast >= min_contrast) & (-grad[rows, il] >= 0.2 * dl)
              & (grad[rows, ir] >= 0.2 * dr) & (il > 0) & (ir < n - 2) & (width > 0.3)
              & (width <= max_width))
     return centre, width, contrast, valid, np.column_stack([lo_side, hi_side])
