@@ -1,0 +1,116 @@
+"""Benchmark of weld_perception's seam detector against the paper's pipeline, same frames.
+
+Frames: the renderer's standard scenes (1280 x 1024, the paper's camera size), FRAMES per scene
+(--frames). Per frame: the improved detector and the straight implementation of the paper's
+sequence (PaperPipeline) are each timed (median of --repeat runs, one OpenCV thread: one core),
+and scored against the exact ground truth on the plate in base_link (seam_metrics: centreline
+error across the joint, end-point error). The last line is one JSON object.
+
+  tools/env.sh python bench/perception.py [--frames 4] [--repeat 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from weld_perception import scene_renderer as sr
+from weld_perception.camera_model import load_camera_model
+from weld_perception.seam_detector import PaperPipeline, SeamDetector
+from weld_perception.seam_metrics import seam_error
+
+
+def timed(fn, image, repeat: int):
+    times = []
+    result = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        result = fn(image)
+        times.append(time.perf_counter() - t0)
+    return result, statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--frames', type=int, default=4, help='frames per scene')
+    parser.add_argument('--repeat', type=int, default=5, help='timed runs per frame')
+    args = parser.parse_args()
+    cv2.setNumThreads(1)
+    camera = load_camera_model()
+    detector, paper = SeamDetector(), PaperPipeline()
+    rows = []
+    jobs = [(spec, i) for spec in sr.standard_scenes() for i in range(args.frames)]
+    for spec, index in tqdm(jobs, desc='frames', unit='frame'):
+        frame = sr.render_frame(spec, index)
+        ours, t_ours = timed(detector.detect, frame.image, args.repeat)
+        base, t_paper = timed(paper.detect, frame.image, max(1, args.repeat // 2))
+        row = dict(scene=spec.name, frame=index, flash=frame.flash, has_seam=frame.has_seam,
+                   ms=t_ours * 1e3, paper_ms=t_paper * 1e3, found=ours.found,
+                   paper_found=base.found, reason=ours.reason)
+        if frame.has_seam and ours.found:
+            err = seam_error(ours.polyline_px, frame.seam_base, camera)
+            row.update(rms_mm=err.rms_m * 1e3, max_mm=err.max_m * 1e3, end_mm=err.end_m * 1e3,
+                       joint_ok=ours.joint_type == frame.joint_type,
+                       orientation_ok=ours.orientation == frame.orientation)
+        if frame.has_seam and base.found:
+            err = seam_error(base.polyline_px, frame.seam_base, camera)
+            row.update(paper_rms_mm=err.rms_m * 1e3, paper_max_mm=err.max_m * 1e3)
+        rows.append(row)
+
+    print(f'{"scene":12s} {"frame":>5s} {"ms":>7s} {"paper":>7s} {"rms mm":>7s} '
+          f'{"max mm":>7s} {"end mm":>7s} {"paper max":>9s}  note')
+    for r in rows:
+        print(f'{r["scene"]:12s} {r["frame"]:5d} {r["ms"]:7.2f} {r["paper_ms"]:7.2f} '
+              f'{r.get("rms_mm", float("nan")):7.3f} {r.get("max_mm", float("nan")):7.3f} '
+              f'{r.get("end_mm", float("nan")):7.2f} {r.get("paper_max_mm", float("nan")):9.2f}'
+              f'  {"flash " if r["flash"] else ""}{r["reason"]}')
+    positives = [r for r in rows if r['has_seam']]
+    negatives = [r for r in rows if not r['has_seam']]
+    scored = [r for r in positives if 'rms_mm' in r]
+    paper_scored = [r for r in positives if 'paper_rms_mm' in r]
+    ms = [r['ms'] for r in rows]
+    paper_ms = [r['paper_ms'] for r in rows]
+    per_scene_max = {}
+    for r in scored:
+        per_scene_max[r['scene']] = max(per_scene_max.get(r['scene'], 0.0), r['max_mm'])
+    summary = {
+        'frames': len(rows), 'image_size': [camera.width, camera.height],
+        'fps': round(1e3 / statistics.median(ms), 1),
+        'ms_median': round(statistics.median(ms), 3),
+        'ms_p95': round(float(np.percentile(ms, 95)), 3),
+        'paper_ms_median': round(statistics.median(paper_ms), 3),
+        'ratio_vs_paper_pipeline': round(statistics.median(paper_ms) / statistics.median(ms),
+                                         2),
+        'rms_mm': round(float(np.sqrt(np.mean([r['rms_mm'] ** 2 for r in scored]))), 4)
+        if scored else None,
+        'max_mm': round(max(r['max_mm'] for r in scored), 4) if scored else None,
+        'per_scene_max_mm': {k: round(v, 4) for k, v in per_scene_max.items()},
+        'end_mm_median': round(statistics.median(r['end_mm'] for r in scored), 3)
+        if scored else None,
+        'end_mm_max': round(max(r['end_mm'] for r in scored), 3) if scored else None,
+        'detection_rate': round(len(scored) / len(positives), 4) if positives else None,
+        'false_seams': sum(r['found'] for r in negatives),
+        'joint_type_correct': round(float(np.mean([r['joint_ok'] for r in scored])), 4)
+        if scored else None,
+        'orientation_correct': round(float(np.mean([r['orientation_ok'] for r in scored])), 4)
+        if scored else None,
+        'paper_detection_rate': round(len(paper_scored) / len(positives), 4)
+        if positives else None,
+        'paper_rms_mm': round(float(np.sqrt(np.mean([r['paper_rms_mm'] ** 2
+                                                      for r in paper_scored]))), 3)
+        if paper_scored else None,
+        'paper_false_seams': sum(r['paper_found'] for r in negatives),
+        'threads': 1,
+        'note': 'shared 2-core machine with other jobs running: timings are noisy',
+    }
+    print(json.dumps(summary))
+
+
+if __name__ == '__main__':
+    main()
