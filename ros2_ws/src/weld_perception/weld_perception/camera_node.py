@@ -128,6 +128,8 @@ class CameraNode(Node):
         reported = False
         while not self._stop.is_set():
             if cap is None:
+                self.is_file = pathlib.Path(self.source).is_file() and \
+                    not self.source.startswith('/dev/')
                 cap = open_source(self.source)
                 if not cap.isOpened():
                     cap.release()

@@ -1,0 +1,87 @@
+"""seam_detector node end to end: real process, frames over DDS, SeamPath and diagnostics out."""
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import CompressedImage, Image
+from weld_msgs.msg import SeamPath
+from weld_msgs.qos import DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_PATH, qos_for
+
+from weld_perception import scene_renderer as sr
+from weld_perception.image_conversion import fill_compressed_msg, fill_image_msg
+
+pytestmark = pytest.mark.e2e
+
+
+@pytest.fixture(scope='module')
+def frame():
+    return sr.render_frame(sr.scene_by_name('oblique'), 0)
+
+
+def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, frame):
+    proc = spawn('node:weld_perception/seam_detector', '--ros-args', '-p',
+                 'temporal_window:=3')
+    node = ros_context.node
+    img_pub = node.create_publisher(Image, IMAGE_RAW, qos_for(IMAGE_RAW))
+    comp_pub = node.create_publisher(CompressedImage, IMAGE_COMPRESSED,
+                                     qos_for(IMAGE_COMPRESSED))
+    seams, diags = [], []
+    node.create_subscription(SeamPath, SEAM_PATH, seams.append, qos_for(SEAM_PATH))
+    node.create_subscription(DiagnosticArray, DIAGNOSTICS, diags.append, qos_for(DIAGNOSTICS))
+    rgb = np.ascontiguousarray(frame.image[:, :, ::-1])
+
+    def publish(sec, kind='rgb8'):
+        if kind == 'jpeg':
+            msg = fill_compressed_msg(CompressedImage(), frame.image, 'jpeg')
+            msg.header.stamp = Time(sec=sec)
+            comp_pub.publish(msg)
+            return
+        msg = Image()
+        msg.header.stamp = Time(sec=sec)
+        if kind == 'bad_encoding':
+            msg.height, msg.width, msg.encoding, msg.step = 4, 4, 'yuv422', 8
+            msg.data = bytes(32)
+        elif kind == 'truncated':
+            msg.height, msg.width, msg.encoding, msg.step = 1024, 1280, 'bgr8', 3840
+            msg.data = bytes(1000)
+        else:
+            fill_image_msg(msg, rgb, 'rgb8')
+        img_pub.publish(msg)
+
+    def wait_stamp(sec, timeout=40.0):
+        deadline_ok = ros_context.spin_until(
+            lambda: any(s.header.stamp.sec == sec for s in seams), timeout)
+        return next((s for s in seams if s.header.stamp.sec == sec), None) if deadline_ok \
+            else None
+
+    got = None
+    for sec in range(1, 60):                      # until discovery has happened
+        publish(sec)
+        got = wait_stamp(sec, timeout=1.0)
+        if got is not None:
+            break
+    assert got is not None, proc.output()
+    assert got.found and got.header.frame_id == 'base_link', got.reason
+    assert len(got.points) == len(got.image_points) >= 2
+    truth = frame.seam_base
+    ends = np.array([[p.x, p.y] for p in (got.points[0], got.points[-1])])
+    err = min(np.abs(ends - truth[[0, -1], :2]).max(), np.abs(ends - truth[[-1, 0], :2]).max())
+    assert err < 3e-3
+    assert got.gap_width == pytest.approx(frame.gap_m, abs=0.3e-3)
+    assert got.orientation == frame.orientation
+
+    publish(100, 'bad_encoding')
+    publish(101, 'truncated')
+    ros_context.spin_until(lambda: False, 1.0)
+    publish(102, 'jpeg')
+    later = wait_stamp(102)
+    assert later is not None and later.found and later.frames_used >= 2
+    assert not any(s.header.stamp.sec in (100, 101) for s in seams)
+    assert proc.alive()
+    assert ros_context.spin_until(
+        lambda: any(kv.key == 'bad_frames' and int(kv.value) >= 2
+                    for d in diags for st in d.status for kv in st.values), 5.0)
+    log = proc.output()
+    assert 'yuv422' in log and 'truncated image' in log
+    assert log.count('yuv422') == 1
