@@ -1,10 +1,14 @@
 """Benchmark of weld_perception's seam detector against the paper's pipeline, same frames.
 
 Frames: the renderer's standard scenes (1280 x 1024, the paper's camera size), FRAMES per scene
-(--frames). Per frame: the improved detector and the straight implementation of the paper's
-sequence (PaperPipeline) are each timed (median of --repeat runs, one OpenCV thread: one core),
-and scored against the exact ground truth on the plate in base_link (seam_metrics: centreline
-error across the joint, end-point error). The last line is one JSON object.
+(--frames), processed as the node does on a still scene: a full search (coarse pyramid search +
+full-resolution refinement) on a scene's first frame, then tracking (profiles along the last
+seam only; a full search again by itself when the seam is no longer confirmed). Per frame the
+detector, a full search on the same frame (cold) and the straight implementation of the paper's
+sequence (PaperPipeline) are timed (median of --repeat runs, wall clock and process CPU time,
+one OpenCV thread: one core), and scored against the exact ground truth on the plate in
+base_link (seam_metrics: centreline error across the joint, end-point error). The last line is
+one JSON object.
 
   tools/env.sh python bench/perception.py [--frames 4] [--repeat 5]
 """
@@ -26,14 +30,16 @@ from weld_perception.seam_detector import PaperPipeline, SeamDetector
 from weld_perception.seam_metrics import seam_error
 
 
-def timed(fn, image, repeat: int):
-    times = []
+def timed(fn, repeat: int):
+    """(result, median wall time [s], median CPU time of this process [s]) of repeat calls."""
+    wall, cpu = [], []
     result = None
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = fn(image)
-        times.append(time.perf_counter() - t0)
-    return result, statistics.median(times)
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = fn()
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return result, statistics.median(wall), statistics.median(cpu)
 
 
 def main() -> None:
@@ -46,12 +52,29 @@ def main() -> None:
     detector, paper = SeamDetector(), PaperPipeline()
     rows = []
     jobs = [(spec, i) for spec in sr.standard_scenes() for i in range(args.frames)]
+    prior = None
     for spec, index in tqdm(jobs, desc='frames', unit='frame'):
         frame = sr.render_frame(spec, index)
-        ours, t_ours = timed(detector.detect, frame.image, args.repeat)
-        base, t_paper = timed(paper.detect, frame.image, max(1, args.repeat // 2))
+        if index == 0:
+            prior = None
+        # As the node runs on a still scene: a full search on a scene's first frame, then
+        # tracking along the previous frame's seam (falls back to a full search by itself).
+        if prior is None:
+            ours, t_ours, c_ours = timed(lambda: detector.detect(frame.image), args.repeat)
+            cold = (t_ours, c_ours)
+        else:
+            p = prior
+            ours, t_ours, c_ours = timed(lambda: detector.track(frame.image, p), args.repeat)
+            _, t_cold, c_cold = timed(lambda: detector.detect(frame.image),
+                                      max(1, args.repeat // 2))
+            cold = (t_cold, c_cold)
+        prior = ours if ours.found else None
+        base, t_paper, c_paper = timed(lambda: paper.detect(frame.image),
+                                       max(1, args.repeat // 2))
         row = dict(scene=spec.name, frame=index, flash=frame.flash, has_seam=frame.has_seam,
-                   ms=t_ours * 1e3, paper_ms=t_paper * 1e3, found=ours.found,
+                   ms=t_ours * 1e3, cpu_ms=c_ours * 1e3, cold_ms=cold[0] * 1e3,
+                   cold_cpu_ms=cold[1] * 1e3, paper_ms=t_paper * 1e3,
+                   paper_cpu_ms=c_paper * 1e3, found=ours.found,
                    paper_found=base.found, reason=ours.reason)
         if frame.has_seam and ours.found:
             err = seam_error(ours.polyline_px, frame.seam_base, camera)
@@ -63,10 +86,11 @@ def main() -> None:
             row.update(paper_rms_mm=err.rms_m * 1e3, paper_max_mm=err.max_m * 1e3)
         rows.append(row)
 
-    print(f'{"scene":12s} {"frame":>5s} {"ms":>7s} {"paper":>7s} {"rms mm":>7s} '
+    print(f'{"scene":12s} {"frame":>5s} {"ms":>7s} {"cold":>7s} {"paper":>7s} {"rms mm":>7s} '
           f'{"max mm":>7s} {"end mm":>7s} {"paper max":>9s}  note')
     for r in rows:
-        print(f'{r["scene"]:12s} {r["frame"]:5d} {r["ms"]:7.2f} {r["paper_ms"]:7.2f} '
+        print(f'{r["scene"]:12s} {r["frame"]:5d} {r["ms"]:7.2f} {r["cold_ms"]:7.2f} '
+              f'{r["paper_ms"]:7.2f} '
               f'{r.get("rms_mm", float("nan")):7.3f} {r.get("max_mm", float("nan")):7.3f} '
               f'{r.get("end_mm", float("nan")):7.2f} {r.get("paper_max_mm", float("nan")):9.2f}'
               f'  {"flash " if r["flash"] else ""}{r["reason"]}')
@@ -75,18 +99,32 @@ def main() -> None:
     scored = [r for r in positives if 'rms_mm' in r]
     paper_scored = [r for r in positives if 'paper_rms_mm' in r]
     ms = [r['ms'] for r in rows]
+    cpu = [r['cpu_ms'] for r in rows]
+    cold = [r['cold_ms'] for r in rows]
+    cold_cpu = [r['cold_cpu_ms'] for r in rows]
     paper_ms = [r['paper_ms'] for r in rows]
+    paper_cpu = [r['paper_cpu_ms'] for r in rows]
     per_scene_max = {}
     for r in scored:
         per_scene_max[r['scene']] = max(per_scene_max.get(r['scene'], 0.0), r['max_mm'])
     summary = {
         'frames': len(rows), 'image_size': [camera.width, camera.height],
+        'mode': 'stream: full search on the first frame of a scene, then tracking',
         'fps': round(1e3 / statistics.median(ms), 1),
         'ms_median': round(statistics.median(ms), 3),
+        'ms_mean': round(statistics.mean(ms), 3),
         'ms_p95': round(float(np.percentile(ms, 95)), 3),
+        'fps_cpu': round(1e3 / statistics.median(cpu), 1),
+        'cpu_ms_median': round(statistics.median(cpu), 3),
+        'cold_search_ms_median': round(statistics.median(cold), 3),
+        'cold_search_cpu_ms_median': round(statistics.median(cold_cpu), 3),
+        'fps_cold_search': round(1e3 / statistics.median(cold), 1),
         'paper_ms_median': round(statistics.median(paper_ms), 3),
+        'paper_cpu_ms_median': round(statistics.median(paper_cpu), 3),
         'ratio_vs_paper_pipeline': round(statistics.median(paper_ms) / statistics.median(ms),
                                          2),
+        'ratio_cold_search_vs_paper': round(statistics.median(paper_ms)
+                                            / statistics.median(cold), 2),
         'rms_mm': round(float(np.sqrt(np.mean([r['rms_mm'] ** 2 for r in scored]))), 4)
         if scored else None,
         'max_mm': round(max(r['max_mm'] for r in scored), 4) if scored else None,

@@ -262,6 +262,8 @@ class DetectorConfig:
     straight_tol_px: float = 1.2      # [px] a seam whose stations stay this close is straight
     min_valid_frac: float = 0.5       # [1] stations that must show the gap along the joint
     max_candidates: int = 4           # [1] candidate joints checked at full resolution
+    track_search_px: float = 4.0      # [px] search window across a known seam when tracking
+    min_track_frac: float = 0.6       # [1] profiles that must still show the gap to track
 
 
 @dataclasses.dataclass
@@ -308,8 +310,10 @@ class SeamDetector:
         if not segments:
             return no_seam('no dark line-like structure in the image', self.name)
         chains = self._chains(segments, cfg.bridge_frac * short_side / scale)
-        best, reasons = None, []
-        for chain in chains[:self.config.max_candidates]:
+        # Screen the candidates cheaply at full resolution (every other station), then refine
+        # the most convincing one; the next only if it fails.
+        screened, reasons = [], []
+        for chain in chains[:cfg.max_candidates]:
             chain_len = sum(s.extent for s in chain) * scale
             if chain_len < min_len:
                 reasons.append(f'longest line-like structure is {chain_len:.0f} px, shorter '
@@ -317,15 +321,31 @@ class SeamDetector:
                 continue
             coarse = _chain_centreline(chain, step=max(2.0, cfg.station_step_px / scale))
             coarse_full = (coarse + 0.5) * scale - 0.5
+            score = self._screen(image, coarse_full, scale)
+            if score > 0:
+                screened.append((score, coarse_full))
+            else:
+                reasons.append('candidate not confirmed at full resolution: no profile shows '
+                               'two plate edges with a gap between')
+        screened.sort(key=lambda c: -c[0])
+        for _, coarse_full in screened[:2]:
             result = self._refine(image, coarse_full, scale, min_len, short_side)
-            if not result.found:
-                reasons.append(result.reason)
-            elif best is None or result.confidence * result.length_px > \
-                    best.confidence * best.length_px:
-                best = result
-        if best is not None:
-            return best
+            if result.found:
+                return result
+            reasons.insert(0, result.reason)
         return no_seam(reasons[0] if reasons else 'no candidate joint', self.name)
+
+    def _screen(self, image: np.ndarray, coarse: np.ndarray, scale: int) -> float:
+        """Quick score of a candidate: valid profile length x mean contrast [px]."""
+        step = 2.0 * self.config.station_step_px
+        stations, normals = _resample(coarse, step)
+        if len(stations) < 3:
+            return 0.0
+        measure = _ProfileMeasure(image, self.config, search=2.0 * scale + 2)
+        _, _, contrast, valid, _ = measure(stations, normals)
+        if valid.sum() < 3:
+            return 0.0
+        return float(valid.sum() * step * np.mean(contrast[valid]) * valid.mean())
 
     # ------------------------------------------------------------------ coarse search
     def line_strength(self, small: np.ndarray, scale: int) -> np.ndarray:
@@ -381,7 +401,7 @@ class SeamDetector:
         keep = keep[keep > 0]
         if len(keep) == 0:
             return []
-        keep = keep[np.argsort(-(extent[keep] * contrast[keep]))][:40]
+        keep = keep[np.argsort(-(extent[keep] * contrast[keep]))][:16]
         order = np.argsort(labs, kind='stable')
         sorted_labs = labs[order]
         segments = []
@@ -489,7 +509,16 @@ class SeamDetector:
                     pts = np.vstack([e_pts[::-1], pts])
                     gaps = np.concatenate([e_gap[::-1], gaps])
                     cons = np.concatenate([e_con[::-1], cons])
+        return self._finish(pts, gaps, cons, image.shape, min_len,
+                            lambda poly, gap_px: _joint_type(measure, poly, gap_px))
+
+    def _finish(self, pts, gaps, cons, shape, min_len: float, joint_of) -> SeamResult:
+        """The result from measured centres: outliers out, straight or polyline fit, scores."""
+        cfg = self.config
+        step = cfg.station_step_px
         pts, gaps, cons, resid = _reject_outliers(pts, gaps, cons)
+        if len(pts) < 3:
+            return no_seam('too few profiles show the gap', self.name)
         length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
         if length < min_len:
             return no_seam(f'gap confirmed over {length:.0f} px only (minimum joint length '
@@ -504,8 +533,8 @@ class SeamDetector:
         else:
             poly = _smooth_polyline(pts, window=5)
         poly = _order(poly)
-        poly[:, 0] = np.clip(poly[:, 0], 0.0, image.shape[1] - 1.0)
-        poly[:, 1] = np.clip(poly[:, 1], 0.0, image.shape[0] - 1.0)
+        poly[:, 0] = np.clip(poly[:, 0], 0.0, shape[1] - 1.0)
+        poly[:, 1] = np.clip(poly[:, 1], 0.0, shape[0] - 1.0)
         mean_contrast = float(np.mean(cons))
         rms_resid = float(np.sqrt(np.mean(resid ** 2)))
         confidence = float(np.clip(frac, 0, 1) * np.clip(mean_contrast / 0.4, 0, 1)
@@ -514,11 +543,44 @@ class SeamDetector:
         gap_px = float(np.median(gaps))
         pn = _normals_of(poly)
         edges = (poly - pn * gap_px / 2, poly + pn * gap_px / 2)
-        joint = _joint_type(measure, poly, gap_px)
+        joint = joint_of(poly, gap_px)
         note = '' if frac > 0.95 else f'gap bridged or hidden at {1 - frac:.0%} of the joint'
         return SeamResult(found=True, reason=note, polyline_px=poly, gap_px=gap_px,
                           orientation=orientation, joint_type=joint,
                           confidence=min(1.0, confidence), edges_px=edges, detector=self.name)
+
+    def track(self, image: np.ndarray, prior: SeamResult) -> SeamResult:
+        """Re-measure a known seam in a new frame of the same still scene (no coarse search).
+
+        Profiles are taken only along the prior seam, at full resolution, with a narrow search
+        window. When fewer than ``min_track_frac`` of them still show the gap (the plates were
+        moved, a hand covers them, the light changed) this falls back to ``detect``.
+        """
+        cfg = self.config
+        image = np.asarray(image)
+        if not prior.found or len(prior.polyline_px) < 2 or image.ndim not in (2, 3) or \
+                image.dtype != np.uint8 or min(image.shape[:2]) < 32:
+            return self.detect(image)
+        stations, normals = _resample(np.asarray(prior.polyline_px, float),
+                                      cfg.station_step_px)
+        if len(stations) < 3:
+            return self.detect(image)
+        measure = _ProfileMeasure(image, cfg, search=cfg.track_search_px)
+        centres, gap, contrast, valid, _ = measure(stations, normals)
+        if valid.mean() < cfg.min_track_frac:
+            return self.detect(image)
+        # keep the prior's end points: the ends of a still joint do not move
+        keep = np.nonzero(valid)[0]
+        pts = centres[keep]
+        ends = np.array([stations[0], stations[-1]])
+        moved = centres[keep[[0, -1]]] - stations[keep[[0, -1]]]
+        pts = np.vstack([ends[0] + moved[0], pts, ends[1] + moved[1]])
+        gaps = np.concatenate([gap[keep[:1]], gap[keep], gap[keep[-1:]]])
+        cons = np.concatenate([contrast[keep[:1]], contrast[keep], contrast[keep[-1:]]])
+        min_len = cfg.min_length_frac * float(min(image.shape[:2]))
+        result = self._finish(pts, gaps, cons, image.shape, min_len,
+                              lambda poly, gap_px: prior.joint_type)
+        return result if result.found else self.detect(image)
 
 
 class _ProfileMeasure:
@@ -579,7 +641,7 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
             break
         d = d / max(float(np.hypot(*d)), 1e-9)
         start = recent[-1]
-        k = np.arange(1, 9)[:, None]
+        k = np.arange(1, 17)[:, None]
         stations = start + k * step * d
         inside = ((stations[:, 0] >= 0) & (stations[:, 0] <= w - 1) & (stations[:, 1] >= 0)
                   & (stations[:, 1] <= h - 1))
@@ -590,8 +652,8 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
         c, g, con, ok, sides = measure(stations, normals)
         checked += len(stations)
         progressed = False
+        ref = np.median(recent_sides[-8:], axis=0)
         for i in range(len(stations)):
-            ref = np.median(recent_sides[-8:], axis=0)
             if ok[i] and np.hypot(*(c[i] - stations[i])) < 0.75 * step and \
                     np.all(sides[i] >= 0.6 * ref):
                 recent_sides.append(sides[i])
@@ -608,7 +670,7 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
         if not progressed:
             # no valid station in this chunk: keep aiming straight from the last known point
             track.append(stations[-1] if len(stations) else start)
-            if len(stations) < 8:
+            if len(stations) < 16:
                 break
     # the misses at the end were not part of the joint; nothing to undo since only valid
     # centres were kept. Pin the end to a pixel: probe 1 px steps past the last centre.

@@ -67,6 +67,9 @@ PARAMETERS = {
     'station_step_px': (8.0, _float('spacing of the full-resolution profiles along the seam '
                                      '[px]', 2.0, 64.0)),
     'coarse_size': (640, _int('long side of the coarse search image [px]', 64, 4096)),
+    'redetect_period': (30, _int('frames between full searches while a known seam is tracked '
+                                 '(tracking re-measures only along it) [frames]; 1 = always '
+                                 'search', 1, 100000)),
     'temporal_window': (9, _int('detections combined by the temporal filter [frames]', 1,
                                 100)),
     'outlier_px': (4.0, _float('a detection this far (mean) from the filtered seam is a '
@@ -120,6 +123,9 @@ class SeamDetectorNode(Node):
         self.stats = dict(received=0, processed=0, dropped=0, bad=0, found=0, last_ms=0.0,
                           last_error='')
         self._last_result = None
+        self._last_raw = None
+        self._last_shape = None
+        self._since_search = 0
         self._worker = threading.Thread(target=self._work, name='seam_detector', daemon=True)
         self._worker.start()
         self.get_logger().info(f'seam_detector ready: camera {self.camera.width}x'
@@ -211,8 +217,17 @@ class SeamDetectorNode(Node):
         if image is None:
             return
         t0 = time.perf_counter()
+        prior_shape = self._last_shape
         self._current_camera = self._camera_for(image.shape)
-        raw = self.detector.detect(image)
+        prior = self._last_raw
+        if prior is not None and prior.found and self._since_search < self.params[
+                'redetect_period'] and prior_shape == image.shape[:2]:
+            raw = self.detector.track(image, prior)
+            self._since_search += 1
+        else:
+            raw = self.detector.detect(image)
+            self._since_search = 1
+        self._last_raw, self._last_shape = raw, image.shape[:2]
         filtered = self.filter.update(raw)
         result = filtered.result
         self.stats['last_ms'] = (time.perf_counter() - t0) * 1e3
