@@ -6,7 +6,7 @@ import pytest
 
 from weld_perception import scene_renderer as sr
 from weld_perception.camera_model import load_camera_model
-from weld_perception.seam_detector import (JOINT_BUTT, JOINT_T, ORIENTATION_CURVED,
+from weld_perception.seam_detector import (JOINT_BUTT, JOINT_T, ORIENTATION_CURVED, SeamResult,
                                            PaperPipeline, SeamDetector, classify_orientation,
                                            seam_in_base)
 from weld_perception.seam_metrics import seam_error
@@ -131,3 +131,29 @@ def test_classify_orientation():
     assert classify_orientation(np.array([[0, 0], [5, 100]])) == 2
     assert classify_orientation(np.array([[0, 0], [100, 60]])) == 3
     assert classify_orientation(np.array([[0, 0], [50, 10], [100, 0]])) == ORIENTATION_CURVED
+
+
+def test_marker_line_on_one_plate_is_not_a_joint_even_when_long_enough(frames):
+    """The no_joint scene's black marker cut line looks like a narrow gap across its profile;
+    it is rejected because plate continues on both sides past both of its ends."""
+    from weld_perception.seam_detector import DetectorConfig
+    detector = SeamDetector(DetectorConfig(min_length_frac=0.05))
+    for index in (0, 1, 2):
+        result = detector.detect(frames('no_joint', index).image)
+        assert not result.found, result.polyline_px
+
+
+def test_tracking_a_known_seam_matches_a_full_search(frames):
+    first, second = frames('curved', 0), frames('curved', 1)
+    detector = SeamDetector()
+    prior = detector.detect(first.image)
+    tracked = detector.track(second.image, prior)
+    assert tracked.found and tracked.orientation == ORIENTATION_CURVED
+    err = seam_error(tracked.polyline_px, second.seam_base, CAMERA)
+    assert err.max_m <= 0.3e-3 and err.coverage > 0.95
+    # a prior that is not in the image: tracking falls back to a full search
+    wrong = SeamResult(found=True, polyline_px=np.array([[50.0, 50.0], [60.0, 900.0]]),
+                       gap_px=5.0)
+    again = detector.track(second.image, wrong)
+    assert again.found
+    assert seam_error(again.polyline_px, second.seam_base, CAMERA).max_m <= 0.3e-3

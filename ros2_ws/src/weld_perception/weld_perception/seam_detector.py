@@ -544,6 +544,10 @@ class SeamDetector:
         pn = _normals_of(poly)
         edges = (poly - pn * gap_px / 2, poly + pn * gap_px / 2)
         joint = joint_of(poly, gap_px)
+        if joint == JOINT_UNKNOWN:
+            return no_seam('a dark line that ends inside the plate at both ends (plate on both '
+                           'sides past its ends): a marker or scratch line, not a joint',
+                           self.name)
         note = '' if frac > 0.95 else f'gap bridged or hidden at {1 - frac:.0%} of the joint'
         return SeamResult(found=True, reason=note, polyline_px=poly, gap_px=gap_px,
                           orientation=orientation, joint_type=joint,
@@ -733,6 +737,8 @@ def _fit_line(pts: np.ndarray) -> np.ndarray:
 def _joint_type(measure: _ProfileMeasure, poly: np.ndarray, gap_px: float) -> int:
     """JOINT_T when the same plate runs on past both ends of the joint (the bar of a T).
 
+    JOINT_UNKNOWN when plate continues on both sides past both ends: not a joint at all.
+
     Beyond each end (15 to 45 px out along the joint, 20 px to either side) the grey level is
     compared with the level beside the joint just inside the end: at least 75 % means the plate
     continues, under 60 % that it ends. A T needs one side continuing and the other ending, the
@@ -757,6 +763,9 @@ def _joint_type(measure: _ProfileMeasure, poly: np.ndarray, gap_px: float) -> in
     (a0, b0), (a1, b1) = ratios
     if min(a0, a1) >= 0.75 and max(b0, b1) < 0.6 or min(b0, b1) >= 0.75 and max(a0, a1) < 0.6:
         return JOINT_T
+    if min(a0, b0) >= 0.75 and min(a1, b1) >= 0.75:
+        # plate on both sides past both ends: a line drawn or scratched on one plate
+        return JOINT_UNKNOWN
     return JOINT_BUTT
 
 
