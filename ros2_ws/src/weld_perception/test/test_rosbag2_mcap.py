@@ -418,3 +418,39 @@ def test_message_types_resolve_and_describe():
     assert message_types.type_hash('nope_msgs/msg/Thing') == ''
     t = Time(sec=1, nanosec=2)
     assert message_types.type_name_of(t) == 'builtin_interfaces/msg/Time'
+
+
+def test_cdr_padding_is_zeroed_and_only_padding():
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import CameraInfo
+    msg = CameraInfo(header=samples.header(), width=1280, height=1024,
+                     distortion_model='plumb_bob', d=[0.1] * 5)
+    data = serialize_message(msg)
+    # after the 4 B encapsulation: stamp 8 B, frame_id 'base_link' (4 + 10 B) -> 2 B pad
+    # before height; 'plumb_bob' (4 + 10 B) -> 2 B pad before d's count; d's doubles are
+    # 8-aligned -> 4 B pad after the count
+    padding = [26, 27, 50, 51, 56, 57, 58, 59]
+    junk = bytearray(data)
+    for i in padding:
+        junk[i] = 0x5a
+    junk = bytes(junk)
+    assert deserialize_message(junk, CameraInfo) == msg              # padding is padding
+    clean = message_types.zero_cdr_padding(junk, CameraInfo)
+    assert [i for i in range(len(junk)) if clean[i] != junk[i]] == padding
+    assert all(clean[i] == 0 for i in padding)
+    assert message_types.zero_cdr_padding(data, CameraInfo) == clean
+    with pytest.raises(message_types.MessageTypeError, match='ends at'):
+        message_types.zero_cdr_padding(data[:30], CameraInfo)
+
+
+def test_writer_output_is_reproducible(tmp_path):
+    paths = []
+    for k in range(2):
+        path = tmp_path / f'run{k}' / 'same.mcap'
+        path.parent.mkdir()
+        with rb.BagWriter(path, ros_distro='jazzy') as w:
+            for topic, type_name, msg in _messages_of_every_type():
+                w.add_topic(topic, type_name)
+                w.write_message(topic, msg, 10**18)
+        paths.append(path.read_bytes())
+    assert paths[0] == paths[1]

@@ -156,3 +156,90 @@ def type_hash(type_name: str) -> str:
         if entry.get('type_name') == wanted:
             return str(entry.get('hash_string', ''))
     return ''
+
+
+# --------------------------------------------------------------------------------------------
+# deterministic CDR: zero the alignment padding
+
+_BASIC_SIZES = {'boolean': 1, 'octet': 1, 'char': 1, 'uint8': 1, 'int8': 1, 'uint16': 2,
+                'int16': 2, 'wchar': 2, 'float': 4, 'uint32': 4, 'int32': 4, 'double': 8,
+                'uint64': 8, 'int64': 8, 'long double': 8}
+_CDR_ORIGIN = 4                          # alignment counts from the end of the encapsulation
+
+
+def zero_cdr_padding(data: bytes, msg_class: type) -> bytes:
+    """The same CDR message with every alignment padding byte set to 0.
+
+    rclpy's serializer leaves padding bytes (after a string, before an 8-byte field)
+    uninitialised, so serializing the same message twice can give different bytes. The bags in
+    bags/ must be bit-for-bit reproducible, so the writer passes messages through this.
+    Classic (XCDR1) little- or big-endian CDR as rmw_fastrtps writes it.
+
+    :raises MessageTypeError: when the bytes do not fit the type's layout
+    """
+    from rosidl_parser import definition as d
+    buf = bytearray(data)
+    if len(buf) < _CDR_ORIGIN:
+        raise MessageTypeError(f'{len(buf)} B is too short for a CDR message')
+    little = buf[1] & 1 == 1
+    buf[2:4] = b'\x00\x00'                  # encapsulation options: unused, zero
+    pos = _CDR_ORIGIN
+
+    def need(n):
+        if pos + n > len(buf):
+            raise MessageTypeError(f'CDR data of {msg_class.__name__} ends at {len(buf)} B, '
+                                   f'needs {pos + n}')
+
+    def align(n):
+        nonlocal pos
+        pad = (-(pos - _CDR_ORIGIN)) % n
+        need(pad)
+        buf[pos:pos + pad] = bytes(pad)
+        pos += pad
+
+    def u32():
+        nonlocal pos
+        align(4)
+        need(4)
+        value = int.from_bytes(buf[pos:pos + 4], 'little' if little else 'big')
+        pos += 4
+        return value
+
+    def walk(slot):
+        nonlocal pos
+        if isinstance(slot, d.BasicType):
+            size = _BASIC_SIZES[slot.typename]
+            align(size)
+            need(size)
+            pos += size
+        elif isinstance(slot, d.AbstractWString):
+            n = u32()
+            need(2 * n)
+            pos += 2 * n
+        elif isinstance(slot, d.AbstractString):
+            n = u32()
+            need(n)
+            pos += n
+        elif isinstance(slot, d.NamespacedType):
+            cls = message_class('/'.join(slot.namespaces[:1] + [slot.name]))
+            for member in cls.SLOT_TYPES:
+                walk(member)
+        elif isinstance(slot, (d.Array, d.AbstractSequence)):
+            count = slot.size if isinstance(slot, d.Array) else u32()
+            inner = slot.value_type
+            if isinstance(inner, d.BasicType):
+                size = _BASIC_SIZES[inner.typename]
+                if count:
+                    align(size)
+                need(size * count)
+                pos += size * count
+            else:
+                for _ in range(count):
+                    walk(inner)
+        else:
+            raise MessageTypeError(f'{msg_class.__name__}: cannot walk CDR type {slot!r}')
+
+    for member in msg_class.SLOT_TYPES:
+        walk(member)
+    buf[pos:] = bytes(len(buf) - pos)        # trailing padding, if any
+    return bytes(buf)

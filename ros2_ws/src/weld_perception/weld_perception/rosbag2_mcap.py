@@ -498,9 +498,14 @@ class BagWriter:
 
     def write_message(self, topic: str, msg: Any, log_time_ns: int,
                       publish_time_ns: int | None = None) -> None:
-        """Serialize a message object with rclpy.serialization and append it."""
+        """Serialize a message object with rclpy.serialization and append it.
+
+        The CDR padding bytes (which rclpy leaves uninitialised) are zeroed, so the same
+        messages always give the same file.
+        """
         from rclpy.serialization import serialize_message
-        self.write(topic, serialize_message(msg), log_time_ns, publish_time_ns)
+        data = message_types.zero_cdr_padding(serialize_message(msg), type(msg))
+        self.write(topic, data, log_time_ns, publish_time_ns)
 
     def maybe_flush(self) -> bool:
         """Write the open chunk if flush_interval has passed since it began; True if it did."""

@@ -92,8 +92,8 @@ class SceneSpec:
     marker_lines: bool = True                          # chalk and marker lines on the plates
     noise_sigma: float = 2.0                           # [DN] sensor read noise, 8-bit levels
     seed: int = 0
-    fps: float = 10.0                                  # [Hz]
-    n_frames: int = 30
+    fps: float = 5.0                                   # [Hz] (the bags: 5 fps)
+    n_frames: int = 20                                 # the bags: 4 s
     description: str = ''
 
     def __post_init__(self):
@@ -189,7 +189,8 @@ def standard_scenes() -> list[SceneSpec]:
         a = math.radians(angle_deg)
         d = np.array([math.sin(a), -math.cos(a)])
         c = np.asarray(centre)
-        return tuple((c - d * length / 2).round(6)), tuple((c + d * length / 2).round(6))
+        return (tuple(float(v) for v in (c - d * length / 2).round(6)),
+                tuple(float(v) for v in (c + d * length / 2).round(6)))
 
     s_h, e_h = along((0.255, 0.0), 2.0, 0.160)
     s_v, e_v = along((0.250, 0.012), 91.5, 0.150)
