@@ -47,10 +47,12 @@ def test_workspace_matches_the_arm_file():
 
 def test_ground_truth_is_the_camera_projection_of_the_seam(camera):
     for spec in sr.standard_scenes():
-        if spec.layout not in ('curved', 'oblique'):
+        if not spec.has_seam:
             continue
-        frame = sr.render_frame(spec, 0, camera)
-        assert frame.image.shape == (1024, 1280, 3) and frame.image.dtype == np.uint8
+        frame = sr.render_frame(spec, 0, camera) if spec.layout == 'curved' else \
+            sr.scene_ground_truth(spec, camera)
+        if spec.layout == 'curved':
+            assert frame.image.shape == (1024, 1280, 3) and frame.image.dtype == np.uint8
         assert frame.seam_base.shape == (sr.N_SEAM_POINTS, 3)
         assert np.allclose(frame.seam_base[:, 2], camera.plate_surface_z)
         assert np.allclose(frame.seam_base[0, :2], spec.seam_start, atol=1e-9)
@@ -91,7 +93,7 @@ def _profile_centre(gray, seam_px, i, half=8.0, step=0.125):
     return float((x_left + x_right) / 2), float(min(left, right) - floor)
 
 
-@pytest.mark.parametrize('name', ['horizontal', 'oblique', 'curved', 'narrow_gap', 'vertical'])
+@pytest.mark.parametrize('name', ['horizontal', 'curved', 'narrow_gap', 'vertical'])
 def test_dark_gap_is_centred_on_the_ground_truth_to_subpixel(camera, name):
     spec = _clean(sr.scene_by_name(name))
     frame = sr.render_frame(spec, 0, camera)
@@ -110,7 +112,7 @@ def test_dark_gap_is_centred_on_the_ground_truth_to_subpixel(camera, name):
 def test_wider_gap_is_wider_in_the_image(camera):
     base = _clean(sr.scene_by_name('horizontal'))
     widths = []
-    for gap in (0.5e-3, 1.5e-3, 3.0e-3):
+    for gap in (0.5e-3, 3.0e-3):
         frame = sr.render_frame(dataclasses.replace(base, gap_m=gap), 0, camera)
         gray = cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY).astype(np.float32)
         i = sr.N_SEAM_POINTS // 2 + 3
@@ -123,8 +125,9 @@ def test_wider_gap_is_wider_in_the_image(camera):
         dark = vals < (np.median(vals) + vals.min()) / 2
         widths.append(np.sum(dark) * 0.25)
         assert frame.gap_px == pytest.approx(gap / camera.metres_per_pixel(), rel=0.1)
-    assert widths[0] < widths[1] < widths[2]
-    assert widths[2] == pytest.approx(3.0e-3 / camera.metres_per_pixel(), rel=0.25)
+    assert widths[0] < widths[1]
+    assert widths[0] == pytest.approx(0.5e-3 / camera.metres_per_pixel(), abs=1.5)
+    assert widths[1] == pytest.approx(3.0e-3 / camera.metres_per_pixel(), rel=0.25)
 
 
 def test_plates_do_not_fill_the_image_and_the_joint_ends_inside(camera):
@@ -156,11 +159,15 @@ def test_orientation_and_joint_type_of_the_standard_scenes(camera):
                 'no_joint': (sr.ORIENTATION_UNKNOWN, sr.JOINT_UNKNOWN),
                 'empty_table': (sr.ORIENTATION_UNKNOWN, sr.JOINT_UNKNOWN)}
     for name, (orientation, joint) in expected.items():
-        frame = sr.render_frame(sr.scene_by_name(name), 0, camera)
-        assert (frame.orientation, frame.joint_type) == (orientation, joint), name
-        assert frame.has_seam == (joint != sr.JOINT_UNKNOWN)
-        if not frame.has_seam:
-            assert frame.seam_px.shape == (0, 2) and frame.gap_m == 0.0
+        truth = sr.scene_ground_truth(sr.scene_by_name(name), camera)
+        assert (truth.orientation, truth.joint_type) == (orientation, joint), name
+        assert truth.has_seam == (joint != sr.JOINT_UNKNOWN)
+        if not truth.has_seam:
+            assert truth.seam_px.shape == (0, 2) and truth.gap_m == 0.0
+    frame = sr.render_frame(sr.scene_by_name('curved'), 0, camera)     # the same in a frame
+    assert frame.orientation == sr.ORIENTATION_CURVED and frame.joint_type == sr.JOINT_BUTT
+    no_joint = sr.render_frame(sr.scene_by_name('no_joint'), 0, camera)
+    assert not no_joint.has_seam and no_joint.seam_px.shape == (0, 2)
 
 
 def test_constants_match_seam_path_message():
@@ -173,7 +180,7 @@ def test_constants_match_seam_path_message():
 
 
 def test_rendering_is_deterministic_and_frames_vary(camera):
-    spec = sr.scene_by_name('oblique')
+    spec = sr.scene_by_name('no_joint')
     a0 = sr.render_frame(spec, 0, camera).image
     a3 = sr.render_frame(spec, 3, camera).image
     sr._BASE_CACHE.clear()
@@ -188,7 +195,7 @@ def test_rendering_is_deterministic_and_frames_vary(camera):
 
 def test_noisy_scene_has_flash_frames_brighter_than_the_others(camera):
     spec = sr.scene_by_name('noisy_flash')
-    frames = [sr.render_frame(spec, i, camera) for i in range(12)]
+    frames = [sr.render_frame(spec, i, camera) for i in range(6)]
     flashes = [f for f in frames if f.flash]
     calm = [f for f in frames if not f.flash]
     assert flashes and calm

@@ -857,3 +857,47 @@ def _opname(opcode: int) -> str:
         return Opcode(opcode).name
     except ValueError:
         return f'opcode {opcode:#x}'
+
+
+# --------------------------------------------------------------------------------------------
+# playback helpers (the bag_player node calls these)
+
+_STAMP = {True: struct.Struct('<iI'), False: struct.Struct('>iI')}
+
+
+def parse_remaps(items: list[str]) -> dict[str, str]:
+    """{from: to} of 'FROM:=TO' items (absolute topic names)."""
+    remaps = {}
+    for item in items:
+        src, sep, dst = item.partition(':=')
+        if not sep or not src.startswith('/') or not dst.startswith('/'):
+            raise BagError(f'remap {item!r}: expected /from/topic:=/to/topic')
+        remaps[src] = dst
+    return remaps
+
+
+def starts_with_header(msg_class: type) -> bool:
+    """True when the message's first field is a std_msgs/Header (its stamp can be patched)."""
+    slots = getattr(msg_class, 'SLOT_TYPES', ())
+    if not slots:
+        return False
+    first = slots[0]
+    return (getattr(first, 'name', None) == 'Header'
+            and list(getattr(first, 'namespaces', [])) == ['std_msgs', 'msg'])
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """[ns] header.stamp of the CDR bytes of a Header-first message."""
+    if len(data) < 12:
+        raise BagError(f'{len(data)} B is too short for a message with a header')
+    sec, nanosec = _STAMP[data[1] & 1 == 1].unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def restamp_cdr(data: bytes, stamp_ns: int) -> bytes:
+    """CDR bytes of a Header-first message with header.stamp replaced (sec, nanosec)."""
+    if len(data) < 12:
+        raise BagError(f'{len(data)} B is too short for a message with a header')
+    little = data[1] & 1 == 1
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return data[:4] + _STAMP[little].pack(sec, nanosec) + data[12:]

@@ -269,6 +269,21 @@ class _PlateMap:
     x: np.ndarray              # (H, W) float64 [m] base_link x seen by each pixel
     y: np.ndarray              # (H, W) float64 [m]
     pixel_m: np.ndarray        # (H, W) float32 [m] side of a pixel's footprint on the plate
+    xr: np.ndarray             # (H, W) float32 [m] x - X_REF, for texture coordinates
+    yr: np.ndarray             # (H, W) float32 [m] y - Y_REF
+
+
+    origin: tuple[int, int] = (0, 0)   # (row, col) of this window in the image [px]
+
+    def window(self, r0: int, r1: int, c0: int, c1: int) -> '_PlateMap':
+        """The map of the image window rows r0:r1, cols c0:c1 (views, no copies)."""
+        sl = (slice(r0, r1), slice(c0, c1))
+        return _PlateMap(self.x[sl], self.y[sl], self.pixel_m[sl], self.xr[sl], self.yr[sl],
+                         (self.origin[0] + r0, self.origin[1] + c0))
+
+
+# Texture coordinates are float32 offsets from here (fast; 1e-8 m resolution is plenty).
+X_REF, Y_REF = 0.25, 0.0
 
 
 _MAP_CACHE: dict[tuple, _PlateMap] = {}
@@ -290,7 +305,8 @@ def _plate_map(camera: CameraModel) -> _PlateMap:
         pixel_m = np.sqrt(np.abs(xu * yv - xv * yu)).astype(np.float32)
         if len(_MAP_CACHE) >= 2:
             _MAP_CACHE.pop(next(iter(_MAP_CACHE)))
-        _MAP_CACHE[key] = _PlateMap(x, y, pixel_m)
+        _MAP_CACHE[key] = _PlateMap(x, y, pixel_m, (x - X_REF).astype(np.float32),
+                                    (y - Y_REF).astype(np.float32))
     return _MAP_CACHE[key]
 
 
@@ -364,13 +380,40 @@ class _Geometry:
                           np.maximum(-u, u - self.length))
 
 
+@dataclasses.dataclass(frozen=True)
+class SceneTruth:
+    """A scene's ground truth, the same for every frame (camera and plates are still)."""
+
+    seam_px: np.ndarray        # (N, 2) [px] centreline in the distorted image; (0, 2) if none
+    seam_base: np.ndarray      # (N, 3) [m] centreline in base_link on the plate surface
+    gap_m: float               # [m] (0 without a seam)
+    gap_px: float              # [px] mean gap width in the image (0 without a seam)
+    has_seam: bool
+    joint_type: int            # SeamPath.JOINT_*
+    orientation: int           # SeamPath.ORIENTATION_*
+
+
+def scene_ground_truth(spec: SceneSpec, camera: CameraModel | None = None) -> SceneTruth:
+    """The ground truth of a scene without rendering it (geometry only, milliseconds).
+
+    :raises SceneError: when the seam does not lie inside the image
+    """
+    camera = camera or _default_camera()
+    if not spec.has_seam:
+        return SceneTruth(np.zeros((0, 2)), np.zeros((0, 3)), 0.0, 0.0, False,
+                          spec.joint_type, ORIENTATION_UNKNOWN)
+    seam_xy = spec.seam_polyline()
+    seam_base = np.column_stack([seam_xy, np.full(len(seam_xy), camera.plate_surface_z)])
+    seam_px = camera.project(seam_base)
+    _check_in_image(spec, camera, seam_px)
+    return SceneTruth(seam_px, seam_base, spec.gap_m, _gap_px(spec, camera, seam_xy), True,
+                      spec.joint_type, _orientation(spec, seam_px))
+
+
 @dataclasses.dataclass
 class _SceneBase:
     image: np.ndarray          # (H, W, 3) float32 BGR, lit and blurred, before flicker/noise
-    seam_px: np.ndarray
-    seam_base: np.ndarray
-    gap_px: float
-    orientation: int
+    truth: SceneTruth
     flash_px: np.ndarray       # (2,) [px] where the arc flash (if any) appears
     glare: list                # (u, v, sx, sy, angle_deg, amplitude)
 
@@ -387,21 +430,23 @@ def _noise_layer(rng: np.random.Generator, pm: _PlateMap, cell_m: float,
     """
     x0, x1, y0, y1 = bounds
     if along is None:
-        a, b = pm.x - x0, pm.y - y0
+        a = pm.xr - np.float32(x0 - X_REF)
+        b = pm.yr - np.float32(y0 - Y_REF)
         na, nb = (x1 - x0) / cell_m, (y1 - y0) / cell_m
         ca, cb = cell_m, cell_m
     else:
         # rotated frame; extents cover the bounding box diagonal
         half = math.hypot(x1 - x0, y1 - y0) / 2
-        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-        dx, dy = pm.x - cx, pm.y - cy
-        a = dx * along[0] + dy * along[1] + half
-        b = -dx * along[1] + dy * along[0] + half
+        dx = pm.xr - np.float32((x0 + x1) / 2 - X_REF)
+        dy = pm.yr - np.float32((y0 + y1) / 2 - Y_REF)
+        ux, uy = np.float32(along[0]), np.float32(along[1])
+        a = dx * ux + dy * uy + np.float32(half)
+        b = dy * ux - dx * uy + np.float32(half)
         na, nb = 2 * half / (cell_m * stretch), 2 * half / cell_m
         ca, cb = cell_m * stretch, cell_m
     grid = rng.standard_normal((int(na) + 4, int(nb) + 4)).astype(np.float32)
-    map_b = (b / cb + 1.0).astype(np.float32)       # remap: map1 = column, map2 = row
-    map_a = (a / ca + 1.0).astype(np.float32)
+    map_b = b * np.float32(1.0 / cb) + np.float32(1.0)     # remap: map1 = column, map2 = row
+    map_a = a * np.float32(1.0 / ca) + np.float32(1.0)
     out = cv2.remap(grid, map_b, map_a, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
     return out * 1.6            # cubic interpolation of unit noise has sd ~0.6
 
@@ -419,11 +464,12 @@ def _project_polyline(camera: CameraModel, xy: np.ndarray) -> np.ndarray:
 
 
 def _draw_lines(layer: np.ndarray, camera: CameraModel, segments: list, width_m: float,
-                pixel_m: float, value: float = 1.0) -> None:
-    """Draw base_link polylines (each (k, 2) [m]) antialiased into a float32 layer."""
+                pixel_m: float, value: float = 1.0, origin: tuple[int, int] = (0, 0)) -> None:
+    """Draw base_link polylines (each (k, 2) [m]) antialiased into a float32 layer whose
+    pixel (0, 0) is image pixel origin (row, col)."""
     thick = max(1, int(round(width_m / pixel_m)))
     for xy in segments:
-        px = _project_polyline(camera, np.asarray(xy))
+        px = _project_polyline(camera, np.asarray(xy)) - np.array([origin[1], origin[0]])
         pts = np.round(px * 16).astype(np.int32).reshape(-1, 1, 2)      # shift=4: 1/16 px
         cv2.polylines(layer, [pts], False, float(value), thick, cv2.LINE_AA, shift=4)
 
@@ -472,8 +518,8 @@ def _build_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
     table_bgr = np.array([72.0, 76.0, 74.0]) * rng.uniform(0.85, 1.1)
     img = (table_bgr[None, None, :] * (1.0 + 0.11 * tone)[..., None]).astype(np.float32)
     ox, oy = rng.uniform(0, 0.05, 2)
-    hx = np.mod(pm.x - ox, 0.05) - 0.025
-    hy = np.mod(pm.y - oy, 0.05) - 0.025
+    hx = np.mod(pm.xr + np.float32(X_REF - ox), np.float32(0.05)) - np.float32(0.025)
+    hy = np.mod(pm.yr + np.float32(Y_REF - oy), np.float32(0.05)) - np.float32(0.025)
     holes = _coverage(np.hypot(hx, hy) - 0.008, pm.pixel_m)
     img *= (1.0 - 0.75 * holes)[..., None]
     dots = np.zeros((h, w), np.float32)
@@ -483,9 +529,7 @@ def _build_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
                    float(rng.choice([-0.5, 0.6])), -1, cv2.LINE_AA, shift=4)
     img *= (1.0 + dots)[..., None]
 
-    seam_base = np.zeros((0, 3))
-    seam_px = np.zeros((0, 2))
-    gap_px = 0.0
+    truth = scene_ground_truth(spec, camera)
     if spec.layout != 'empty_table':
         u, v = geo.local(pm.x, pm.y)
         u = u.astype(np.float32)
@@ -503,24 +547,27 @@ def _build_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
             img += (floor - img) * band[..., None]
         for i, (rect, _side) in enumerate(geo.plates):
             cov = _coverage(geo.plate_sd(u, v, i), pm.pixel_m)
-            colour = _plate_colour(rng, spec, camera, pm, geo, bounds, rect, mpp, cov)
-            img += (colour - img) * cov[..., None]
+            rows, cols = np.nonzero(cov.any(axis=1))[0], np.nonzero(cov.any(axis=0))[0]
+            if not len(rows):
+                continue
+            r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+            win = pm.window(r0, r1, c0, c1)
+            wcov = cov[r0:r1, c0:c1]
+            colour = _plate_colour(rng, spec, camera, win, geo, bounds, rect, mpp, wcov)
+            patch = img[r0:r1, c0:c1]
+            patch += (colour - patch) * wcov[..., None]
         if spec.has_seam:
-            _tack_welds(rng, spec, pm, geo, img, u, v)
-            seam_xy = spec.seam_polyline()
-            seam_base = np.column_stack([seam_xy, np.full(len(seam_xy),
-                                                          camera.plate_surface_z)])
-            seam_px = camera.project(seam_base)
-            _check_in_image(spec, camera, seam_px)
-            gap_px = _gap_px(spec, camera, geo, seam_xy)
+            _tack_welds(rng, spec, camera, pm, img)
 
     # --- lighting: a broad lamp spot, a gradient across the cell, lens vignetting
     lamp = np.array([rng.uniform(0.18, 0.32), rng.uniform(-0.1, 0.1)])
     sigma = rng.uniform(0.08, 0.14)
     grad = rng.uniform(-1.2, 1.2, 2)
-    light = (0.72 + 0.42 * np.exp(-((pm.x - lamp[0]) ** 2 + (pm.y - lamp[1]) ** 2)
-                                  / (2 * sigma ** 2))
-             + grad[0] * (pm.x - 0.25) + grad[1] * pm.y)
+    lx, ly = pm.xr - np.float32(lamp[0] - X_REF), pm.yr - np.float32(lamp[1] - Y_REF)
+    light = (np.float32(0.72) + np.float32(0.42) * np.exp((lx * lx + ly * ly)
+                                                           * np.float32(-0.5 / sigma ** 2))
+             + np.float32(grad[0]) * (pm.xr + np.float32(X_REF - 0.25))
+             + np.float32(grad[1]) * (pm.yr + np.float32(Y_REF)))
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
     r2 = ((uu - camera.camera_matrix[0, 2]) ** 2 + (vv - camera.camera_matrix[1, 2]) ** 2) \
         / float((w / 2) ** 2 + (h / 2) ** 2)
@@ -540,8 +587,7 @@ def _build_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
             glare.append((rng.uniform(0.1, 0.9) * w, rng.uniform(0.1, 0.9) * h,
                           rng.uniform(8, 40), rng.uniform(4, 18), rng.uniform(0, 180),
                           rng.uniform(80, 200)))
-    return _SceneBase(image=img, seam_px=seam_px, seam_base=seam_base, gap_px=gap_px,
-                      orientation=_orientation(spec, seam_px), flash_px=flash_px, glare=glare)
+    return _SceneBase(image=img, truth=truth, flash_px=flash_px, glare=glare)
 
 
 def _plate_colour(rng, spec, camera, pm, geo, bounds, rect, mpp, cov) -> np.ndarray:
@@ -573,7 +619,7 @@ def _plate_colour(rng, spec, camera, pm, geo, bounds, rect, mpp, cov) -> np.ndar
         p = geo.to_base(rng.uniform(u0, u1), rng.uniform(v0, v1))
         _draw_lines(lines, camera, [_segment(p, rng.uniform(0, math.pi * 2),
                                              rng.uniform(0.005, 0.045))],
-                    0.0001, mpp, rng.uniform(0.25, 0.6))
+                    0.0001, mpp, rng.uniform(0.25, 0.6), pm.origin)
     col *= (1.0 + lines)[..., None]
     if spec.marker_lines:
         # soapstone line roughly parallel to the seam but 15-30 mm away, broken chalk
@@ -587,7 +633,7 @@ def _plate_colour(rng, spec, camera, pm, geo, bounds, rect, mpp, cov) -> np.ndar
             xy = np.column_stack(geo.to_base(t, off + rng.normal(0, 0.0004, 12)
                                              + 0.02 * math.sin(rng.uniform(-0.08, 0.08))
                                              * (t - us)))
-            _draw_lines(chalk, camera, [xy], 0.0015, mpp, 1.0)
+            _draw_lines(chalk, camera, [xy], 0.0015, mpp, 1.0, pm.origin)
             chalk *= np.clip(0.65 + 0.5 * _noise_layer(rng, pm, 0.002, bounds), 0, 1)
             col += (np.array([215, 222, 226], np.float32) - col) * (0.8 * chalk)[..., None]
         # black marker: a cross and a short cut line across the plate
@@ -603,12 +649,12 @@ def _plate_colour(rng, spec, camera, pm, geo, bounds, rect, mpp, cov) -> np.ndar
         p = geo.to_base(rng.uniform(u0, u1), rng.uniform(v0, v1))
         segs.append(_segment(p, math.atan2(geo.d[1], geo.d[0]) + rng.uniform(0.6, 1.2),
                              rng.uniform(0.025, 0.045)))
-        _draw_lines(ink, camera, segs, 0.0009, mpp, 1.0)
+        _draw_lines(ink, camera, segs, 0.0009, mpp, 1.0, pm.origin)
         col += (np.array([48, 40, 36], np.float32) - col) * (0.9 * ink)[..., None]
     return col
 
 
-def _tack_welds(rng, spec, pm, geo, img, u, v) -> None:
+def _tack_welds(rng, spec, camera, pm, img) -> None:
     """Short convex beads bridging the gap, with a heat-tint ring around each."""
     n = spec.tack_welds
     if n <= 0:
@@ -622,16 +668,19 @@ def _tack_welds(rng, spec, pm, geo, img, u, v) -> None:
         tan /= np.linalg.norm(tan)
         half_len = rng.uniform(0.0025, 0.004)
         half_w = spec.gap_m / 2 + rng.uniform(0.002, 0.0032)
-        dx, dy = pm.x - p[0], pm.y - p[1]
+        # work in a window around the tack: 2.2 semi-axes plus a margin
+        cu, cv_ = _project_polyline(camera, p[None, :])[0]
+        ext = int(2.4 * max(half_len, half_w) / camera.metres_per_pixel()) + 4
+        h, w = pm.x.shape
+        r0, r1 = max(0, int(cv_) - ext), min(h, int(cv_) + ext + 1)
+        c0, c1 = max(0, int(cu) - ext), min(w, int(cu) + ext + 1)
+        if r0 >= r1 or c0 >= c1:
+            continue
+        dx, dy = pm.x[r0:r1, c0:c1] - p[0], pm.y[r0:r1, c0:c1] - p[1]
         a = (dx * tan[0] + dy * tan[1]) / half_len
         b = (-dx * tan[1] + dy * tan[0]) / half_w
         r = np.sqrt(a * a + b * b).astype(np.float32)
-        near = r < 2.2
-        if not np.any(near):
-            continue
-        rows, cols = np.nonzero(near)
-        r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
-        rr = r[r0:r1, c0:c1]
+        rr = r
         pix = pm.pixel_m[r0:r1, c0:c1]
         cov = _coverage((rr - 1.0) * min(half_len, half_w), pix)
         ring = np.clip(1.0 - np.abs(rr - 1.45) / 0.5, 0, 1) * 0.5
@@ -644,7 +693,7 @@ def _tack_welds(rng, spec, pm, geo, img, u, v) -> None:
         patch += (bead - patch) * cov[..., None]
 
 
-def _gap_px(spec, camera, geo, seam_xy) -> float:
+def _gap_px(spec, camera, seam_xy) -> float:
     """Mean gap width in the image [px]: the seam normal's gap segment, projected."""
     k = len(seam_xy)
     tan = np.gradient(seam_xy, axis=0)
@@ -658,7 +707,7 @@ def _gap_px(spec, camera, geo, seam_xy) -> float:
 def _scene_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
     key = (spec, _camera_key(camera))
     if key not in _BASE_CACHE:
-        if len(_BASE_CACHE) >= 3:
+        if len(_BASE_CACHE) >= 6:             # ~16 MB each
             _BASE_CACHE.pop(next(iter(_BASE_CACHE)))
         _BASE_CACHE[key] = _build_base(spec, camera)
     return _BASE_CACHE[key]
@@ -681,6 +730,12 @@ def _blob(img: np.ndarray, u: float, v: float, sx: float, sy: float, angle_deg: 
     img[r0:r1, c0:c1] += g[..., None] * bgr
 
 
+def _default_camera() -> CameraModel:
+    if not _DEFAULT_CAMERA:
+        _DEFAULT_CAMERA.append(load_camera_model())
+    return _DEFAULT_CAMERA[0]
+
+
 def render_frame(spec: SceneSpec, frame_index: int,
                  camera: CameraModel | None = None) -> RenderedFrame:
     """Render frame frame_index of a scene, with its ground truth.
@@ -690,10 +745,7 @@ def render_frame(spec: SceneSpec, frame_index: int,
     :param camera: the camera to render through; None for load_camera_model()
     :return: the image (uint8 BGR, camera.height x camera.width) and the exact seam
     """
-    if camera is None:
-        if not _DEFAULT_CAMERA:
-            _DEFAULT_CAMERA.append(load_camera_model())
-        camera = _DEFAULT_CAMERA[0]
+    camera = camera or _default_camera()
     if int(frame_index) != frame_index or frame_index < 0:
         raise SceneError(f'{spec.name}: frame_index {frame_index!r} must be an integer >= 0')
     frame_index = int(frame_index)
@@ -739,11 +791,11 @@ def render_frame(spec: SceneSpec, frame_index: int,
     sigma = np.sqrt(np.float32(spec.noise_sigma ** 2) + np.float32(0.06) * img)
     img += noise * sigma
     image = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    return RenderedFrame(image=image, seam_px=base.seam_px.copy(),
-                         seam_base=base.seam_base.copy(),
-                         gap_m=spec.gap_m if spec.has_seam else 0.0,
-                         gap_px=base.gap_px, has_seam=spec.has_seam,
-                         joint_type=spec.joint_type, orientation=base.orientation,
+    truth = base.truth
+    return RenderedFrame(image=image, seam_px=truth.seam_px.copy(),
+                         seam_base=truth.seam_base.copy(), gap_m=truth.gap_m,
+                         gap_px=truth.gap_px, has_seam=truth.has_seam,
+                         joint_type=truth.joint_type, orientation=truth.orientation,
                          frame_index=frame_index, time_s=t, flash=flash, scene=spec.name)
 
 
