@@ -7,8 +7,9 @@ seam only; a full search again by itself when the seam is no longer confirmed). 
 detector, a full search on the same frame (cold) and the straight implementation of the paper's
 sequence (PaperPipeline) are timed (median of --repeat runs, wall clock and process CPU time,
 one OpenCV thread: one core), and scored against the exact ground truth on the plate in
-base_link (seam_metrics: centreline error across the joint, end-point error). The last line is
-one JSON object.
+base_link (seam_metrics: centreline error across the joint, end-point error). Then every frame
+of the recorded bags in bags/ (JPEG) is scored the same way (bag_* keys). The last line is one
+JSON object.
 
   tools/env.sh python bench/perception.py [--frames 4] [--repeat 5]
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import pathlib
 import statistics
 import time
 
@@ -42,10 +44,71 @@ def timed(fn, repeat: int):
     return result, statistics.median(wall), statistics.median(cpu)
 
 
+def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
+    """The detector on every frame of the recorded bags (JPEG q85 frames), against their
+    /ground_truth/seam: as a stream (search, then tracking) and frame by frame (cold)."""
+    from weld_perception.image_conversion import compressed_to_array, image_to_array
+    from weld_perception.rosbag2_mcap import BagReader
+    out = dict(bag_frames=0, bag_positive_frames=0, bag_found_stream=0, bag_found_cold=0,
+               bag_false_seams_stream=0, bag_false_seams_cold=0)
+    rms, mx, ends, ends_cold, mx_cold = [], [], [], [], []
+    for path in tqdm(sorted(bag_dir.glob('*.mcap')), desc='bags', unit='bag'):
+        images, truth = {}, {}
+        for m, msg in BagReader(path).read_messages():
+            stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            if m.topic == '/camera/image_raw/compressed':
+                images[stamp] = compressed_to_array(msg)
+            elif m.topic == '/camera/image_raw':
+                images[stamp] = image_to_array(msg)
+            elif m.topic == '/ground_truth/seam':
+                truth[stamp] = msg
+        prior = None
+        for stamp in sorted(images):
+            gt = truth.get(stamp)
+            if gt is None:
+                continue
+            image = images[stamp]
+            stream = detector.detect(image) if prior is None else detector.track(image, prior)
+            prior = stream if stream.found else None
+            cold = detector.detect(image)
+            out['bag_frames'] += 1
+            if not gt.found:
+                out['bag_false_seams_stream'] += int(stream.found)
+                out['bag_false_seams_cold'] += int(cold.found)
+                continue
+            out['bag_positive_frames'] += 1
+            base = np.array([[p.x, p.y, p.z] for p in gt.points])
+            if stream.found:
+                out['bag_found_stream'] += 1
+                err = seam_error(stream.polyline_px, base, camera)
+                rms.append(err.rms_m * 1e3)
+                mx.append(err.max_m * 1e3)
+                ends.append(err.end_m * 1e3)
+            if cold.found:
+                out['bag_found_cold'] += 1
+                err = seam_error(cold.polyline_px, base, camera)
+                mx_cold.append(err.max_m * 1e3)
+                ends_cold.append(err.end_m * 1e3)
+    pos = max(out['bag_positive_frames'], 1)
+    out.update(
+        bag_detection_rate=round(out.pop('bag_found_stream') / pos, 4),
+        bag_detection_rate_cold=round(out.pop('bag_found_cold') / pos, 4),
+        bag_rms_mm=round(float(np.sqrt(np.mean(np.square(rms)))), 4) if rms else None,
+        bag_max_mm=round(max(mx), 4) if mx else None,
+        bag_max_mm_cold=round(max(mx_cold), 4) if mx_cold else None,
+        bag_end_mm_max=round(max(ends), 3) if ends else None,
+        bag_end_mm_p95_cold=round(float(np.percentile(ends_cold, 95)), 3) if ends_cold
+        else None)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--frames', type=int, default=4, help='frames per scene')
     parser.add_argument('--repeat', type=int, default=5, help='timed runs per frame')
+    parser.add_argument('--bags', default=str(pathlib.Path(__file__).resolve().parent.parent
+                                              / 'bags'),
+                        help="folder of the recorded bags to score too ('' to skip)")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     camera = load_camera_model()
@@ -144,6 +207,8 @@ def main() -> None:
                                                       for r in paper_scored]))), 3)
         if paper_scored else None,
         'paper_false_seams': sum(r['paper_found'] for r in negatives),
+        **(bag_scores(pathlib.Path(args.bags), camera, detector)
+           if args.bags and pathlib.Path(args.bags).is_dir() else {}),
         'threads': 1,
         'note': 'shared 2-core machine with other jobs running: timings are noisy',
     }

@@ -4,9 +4,13 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
-from sensor_msgs.msg import CompressedImage, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from weld_msgs.msg import SeamPath
-from weld_msgs.qos import DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_PATH, qos_for
+from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_PATH,
+                           qos_for)
+
+from weld_perception.camera_model import load_camera_model
+from weld_perception.camera_node import camera_info_msg
 
 from weld_perception import scene_renderer as sr
 from weld_perception.image_conversion import fill_compressed_msg, fill_image_msg
@@ -71,6 +75,12 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     assert got.gap_width == pytest.approx(frame.gap_m, abs=0.3e-3)
     assert got.orientation == frame.orientation
 
+    info_pub = node.create_publisher(CameraInfo, CAMERA_INFO, qos_for(CAMERA_INFO))
+    info = camera_info_msg(load_camera_model(), 'camera_optical_frame')
+    info.k = [2490.0] + list(info.k[1:])                     # a recalibrated camera
+    for _ in range(3):
+        info_pub.publish(info)
+        ros_context.spin_until(lambda: False, 0.2)
     publish(100, 'bad_encoding')
     publish(101, 'truncated')
     ros_context.spin_until(lambda: False, 1.0)
@@ -82,6 +92,9 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     assert ros_context.spin_until(
         lambda: any(kv.key == 'bad_frames' and int(kv.value) >= 2
                     for d in diags for st in d.status for kv in st.values), 5.0)
+    assert ros_context.spin_until(
+        lambda: any(kv.key == 'calibration' and kv.value == 'camera_info topic'
+                    for d in diags[-3:] for st in d.status for kv in st.values), 5.0)
     log = proc.output()
     assert 'yuv422' in log and 'truncated image' in log
     assert log.count('yuv422') == 1

@@ -262,6 +262,7 @@ class DetectorConfig:
     straight_tol_px: float = 1.2      # [px] a seam whose stations stay this close is straight
     min_valid_frac: float = 0.5       # [1] stations that must show the gap along the joint
     max_candidates: int = 4           # [1] candidate joints checked at full resolution
+    seed_length_frac: float = 0.4     # [1] shortest coarse candidate, of the minimum length
     track_search_px: float = 4.0      # [px] search window across a known seam when tracking
     min_track_frac: float = 0.6       # [1] profiles that must still show the gap to track
 
@@ -315,9 +316,11 @@ class SeamDetector:
         screened, reasons = [], []
         for chain in chains[:cfg.max_candidates]:
             chain_len = sum(s.extent for s in chain) * scale
-            if chain_len < min_len:
-                reasons.append(f'longest line-like structure is {chain_len:.0f} px, shorter '
-                               f'than the minimum joint length {min_len:.0f} px')
+            # The coarse chain is only a seed (tack welds and glare break it); the joint's
+            # length is checked after it has been followed at full resolution.
+            if chain_len < cfg.seed_length_frac * min_len:
+                reasons.append(f'longest line-like structure is {chain_len:.0f} px, too short '
+                               f'to seed a joint of at least {min_len:.0f} px')
                 continue
             coarse = _chain_centreline(chain, step=max(2.0, cfg.station_step_px / scale))
             coarse_full = (coarse + 0.5) * scale - 0.5
