@@ -11,7 +11,7 @@ seam_detector:
     coarse_contrast: 0.3        # [1] coarse line-strength threshold
     station_step_px: 8.0        # [px] profile spacing along the seam
     coarse_size: 640            # [px] long side of the coarse search image
-    redetect_period: 30         # [frames] full search at least this often while tracking
+    redetect_period: 300        # [frames] full search at least this often while tracking
     temporal_window: 9          # [frames] detections combined by the temporal filter
     outlier_px: 4.0             # [px] mean distance that makes a detection an outlier
     hold_frames: 5              # [frames] frames without a seam that keep the estimate

@@ -750,19 +750,19 @@ def _joint_type(measure: _ProfileMeasure, poly: np.ndarray, gap_px: float) -> in
     if len(poly) < 2:
         return JOINT_UNKNOWN
     side_off = gap_px / 2 + 20.0
-    ratios = []
+    points = []
     # n flips with d between the two ends; sign keeps 'side' fixed to the start -> end direction
     for end, nxt, sign in ((poly[0], poly[1], -1.0), (poly[-1], poly[-2], 1.0)):
         d = end - nxt
         d = d / max(float(np.hypot(*d)), 1e-9)
         n = np.array([-d[1], d[0]])
-        row = []
         for side in (1.0, -1.0):
             off = n * side_off * side * sign
-            inside = measure.level(np.array([end - k * d + off for k in (20, 35, 50)]))
-            beyond = measure.level(np.array([end + k * d + off for k in (15, 30, 45)]))
-            row.append(float(np.median(beyond)) / max(float(np.median(inside)), 1.0))
-        ratios.append(row)
+            points += [end - k * d + off for k in (20, 35, 50)]     # inside, beside the joint
+            points += [end + k * d + off for k in (15, 30, 45)]     # beyond the end
+    levels = measure.level(np.array(points)).reshape(2, 2, 2, 3)   # end, side, in/out, k
+    med = np.median(levels, axis=3)
+    ratios = (med[:, :, 1] / np.maximum(med[:, :, 0], 1.0)).tolist()
     (a0, b0), (a1, b1) = ratios
     if min(a0, a1) >= 0.75 and max(b0, b1) < 0.6 or min(b0, b1) >= 0.75 and max(a0, a1) < 0.6:
         return JOINT_T

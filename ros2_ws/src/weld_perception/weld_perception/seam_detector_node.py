@@ -67,7 +67,7 @@ PARAMETERS = {
     'station_step_px': (8.0, _float('spacing of the full-resolution profiles along the seam '
                                      '[px]', 2.0, 64.0)),
     'coarse_size': (640, _int('long side of the coarse search image [px]', 64, 4096)),
-    'redetect_period': (30, _int('frames between full searches while a known seam is tracked '
+    'redetect_period': (300, _int('frames between full searches while a known seam is tracked '
                                  '(tracking re-measures only along it) [frames]; 1 = always '
                                  'search', 1, 100000)),
     'temporal_window': (9, _int('detections combined by the temporal filter [frames]', 1,
