@@ -81,17 +81,22 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     for _ in range(3):
         info_pub.publish(info)
         ros_context.spin_until(lambda: False, 0.2)
+    def bad_frames():
+        counts = [int(kv.value) for d in diags for st in d.status for kv in st.values
+                  if kv.key == 'bad_frames']
+        return max(counts, default=0)
+
+    # one at a time: the node works on the newest frame only, so a frame that arrives while
+    # another waits replaces it (dropped, by design)
     publish(100, 'bad_encoding')
+    assert ros_context.spin_until(lambda: bad_frames() >= 1, 10.0), proc.output()
     publish(101, 'truncated')
-    ros_context.spin_until(lambda: False, 1.0)
+    assert ros_context.spin_until(lambda: bad_frames() >= 2, 10.0), proc.output()
     publish(102, 'jpeg')
     later = wait_stamp(102)
     assert later is not None and later.found and later.frames_used >= 2
     assert not any(s.header.stamp.sec in (100, 101) for s in seams)
     assert proc.alive()
-    assert ros_context.spin_until(
-        lambda: any(kv.key == 'bad_frames' and int(kv.value) >= 2
-                    for d in diags for st in d.status for kv in st.values), 5.0)
     assert ros_context.spin_until(
         lambda: any(kv.key == 'calibration' and kv.value == 'camera_info topic'
                     for d in diags[-3:] for st in d.status for kv in st.values), 5.0)
