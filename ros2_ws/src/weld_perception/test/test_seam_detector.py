@@ -157,3 +157,15 @@ def test_tracking_a_known_seam_matches_a_full_search(frames):
     again = detector.track(second.image, wrong)
     assert again.found
     assert seam_error(again.polyline_px, second.seam_base, CAMERA).max_m <= 0.3e-3
+
+
+def test_a_large_photo_is_worked_at_camera_scale_and_answered_in_its_pixels(frames):
+    import cv2
+    frame = frames('oblique')
+    big = cv2.resize(frame.image, (2560 * 3 // 2, 2048 * 3 // 2), interpolation=cv2.INTER_CUBIC)
+    result = SeamDetector().detect(big)
+    assert result.found, result.reason
+    truth = (frame.seam_px + 0.5) * 3 - 0.5
+    ends = result.polyline_px[[0, -1]]
+    assert min(np.abs(ends - truth[[0, -1]]).max(), np.abs(ends - truth[[-1, 0]]).max()) < 12
+    assert result.gap_px == pytest.approx(frame.gap_px * 3, rel=0.15)

@@ -265,6 +265,7 @@ class DetectorConfig:
     seed_length_frac: float = 0.4     # [1] shortest coarse candidate, of the minimum length
     track_search_px: float = 4.0      # [px] search window across a known seam when tracking
     min_track_frac: float = 0.6       # [1] profiles that must still show the gap to track
+    work_max_side: int = 1600         # [px] larger images are halved until they fit
 
 
 @dataclasses.dataclass
@@ -291,8 +292,12 @@ class SeamDetector:
 
     # ------------------------------------------------------------------ public
     def detect(self, image: np.ndarray) -> SeamResult:
-        """Find the seam in one image (mono8 (H, W) or bgr8 (H, W, 3), any size)."""
-        cfg = self.config
+        """Find the seam in one image (mono8 (H, W) or bgr8 (H, W, 3), any size).
+
+        Images larger than ``work_max_side`` (a phone photo) are first reduced by 2 x 2 area
+        halvings, so that pixel parameters keep their meaning; the result is in the input
+        image's pixels.
+        """
         image = np.asarray(image)
         if image.size == 0 or image.ndim not in (2, 3):
             return no_seam(f'not an image: shape {image.shape}', self.name)
@@ -301,6 +306,13 @@ class SeamDetector:
         h, w = image.shape[:2]
         if min(h, w) < 32:
             return no_seam(f'image {w}x{h} is too small (at least 32 px a side)', self.name)
+        work, factor = _work_image(image, self.config.work_max_side)
+        result = self._detect_native(work)
+        return _rescaled(result, factor)
+
+    def _detect_native(self, image: np.ndarray) -> SeamResult:
+        cfg = self.config
+        h, w = image.shape[:2]
         small, scale = _coarse_gray(image, cfg.coarse_size)
         if float(small.std()) < 2.0:
             return no_seam(f'image is uniform (grey level std {small.std():.1f}): no plates or '
@@ -563,19 +575,26 @@ class SeamDetector:
         window. When fewer than ``min_track_frac`` of them still show the gap (the plates were
         moved, a hand covers them, the light changed) this falls back to ``detect``.
         """
-        cfg = self.config
         image = np.asarray(image)
         if not prior.found or len(prior.polyline_px) < 2 or image.ndim not in (2, 3) or \
                 image.dtype != np.uint8 or min(image.shape[:2]) < 32:
             return self.detect(image)
+        work, factor = _work_image(image, self.config.work_max_side)
+        if factor == 1:
+            return self._track_native(image, prior)
+        tracked = self._track_native(work, _rescaled(prior, 1.0 / factor))
+        return _rescaled(tracked, factor)
+
+    def _track_native(self, image: np.ndarray, prior: SeamResult) -> SeamResult:
+        cfg = self.config
         stations, normals = _resample(np.asarray(prior.polyline_px, float),
                                       cfg.station_step_px)
         if len(stations) < 3:
-            return self.detect(image)
+            return self._detect_native(image)
         measure = _ProfileMeasure(image, cfg, search=cfg.track_search_px)
         centres, gap, contrast, valid, _ = measure(stations, normals)
         if valid.mean() < cfg.min_track_frac:
-            return self.detect(image)
+            return self._detect_native(image)
         # keep the prior's end points: the ends of a still joint do not move
         keep = np.nonzero(valid)[0]
         pts = centres[keep]
@@ -587,7 +606,31 @@ class SeamDetector:
         min_len = cfg.min_length_frac * float(min(image.shape[:2]))
         result = self._finish(pts, gaps, cons, image.shape, min_len,
                               lambda poly, gap_px: prior.joint_type)
-        return result if result.found else self.detect(image)
+        return result if result.found else self._detect_native(image)
+
+
+def _work_image(image: np.ndarray, max_side: int) -> tuple[np.ndarray, int]:
+    """The image reduced by 2 x 2 area halvings until its long side is <= max_side."""
+    factor = 1
+    while max(image.shape[:2]) > max_side:
+        h, w = image.shape[:2]
+        image = cv2.resize(image[:h - h % 2, :w - w % 2], (w // 2, h // 2),
+                           interpolation=cv2.INTER_AREA)
+        factor *= 2
+    return image, factor
+
+
+def _rescaled(result: SeamResult, factor: float) -> SeamResult:
+    """A result in pixels of an image ``factor`` times larger (pixel centres kept)."""
+    if factor == 1 or not result.found:
+        return result
+
+    def up(p):
+        return (np.asarray(p, float) + 0.5) * factor - 0.5
+    edges = None if result.edges_px is None else (up(result.edges_px[0]),
+                                                  up(result.edges_px[1]))
+    return dataclasses.replace(result, polyline_px=up(result.polyline_px),
+                               gap_px=result.gap_px * factor, edges_px=edges)
 
 
 class _ProfileMeasure:
