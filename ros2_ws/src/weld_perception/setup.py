@@ -21,6 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'bag_player = weld_perception.bag_player:main',
+            'bag_recorder = weld_perception.bag_recorder:main',
         ],
     },
 )

@@ -901,3 +901,22 @@ def restamp_cdr(data: bytes, stamp_ns: int) -> bytes:
     little = data[1] & 1 == 1
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
     return data[:4] + _STAMP[little].pack(sec, nanosec) + data[12:]
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(our options, ROS arguments) of a command line: everything between --ros-args and a
+    lone -- (or the end) is ROS's. Unlike rclpy's remove_ros_args this keeps our own
+    'FROM:=TO' remap options, which rcl would take for its deprecated remap syntax."""
+    ours, ros = [], []
+    inside = False
+    for arg in argv:
+        if arg == '--ros-args':
+            inside = True
+            ros.append(arg)
+        elif inside and arg == '--':
+            inside = False
+        elif inside:
+            ros.append(arg)
+        else:
+            ours.append(arg)
+    return ours, ros
