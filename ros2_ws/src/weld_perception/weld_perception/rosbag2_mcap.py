@@ -32,7 +32,6 @@ import os
 import pathlib
 import struct
 import time
-import zlib
 from typing import Any, Callable, Iterable, Iterator
 
 import yaml
@@ -809,11 +808,7 @@ class BagReader:
             chunk = Chunk.read(stream)
             if chunk.compression not in ('', 'zstd', 'lz4'):
                 raise BagError(f'unknown chunk compression {chunk.compression!r}')
-            records = breakup_chunk(chunk, validate_crc=True)
-            if chunk.compression == '' and chunk.uncompressed_crc and \
-                    zlib.crc32(chunk.data) != chunk.uncompressed_crc:
-                raise BagError('chunk CRC mismatch')
-            return records
+            return breakup_chunk(chunk, validate_crc=True)     # CRC checked when not 0
         if opcode == Opcode.MESSAGE:
             return [Message.read(stream, len(payload))]
         if opcode == Opcode.SCHEMA:
