@@ -51,8 +51,8 @@ def _count_readable(path):
 
 @pytest.mark.e2e
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_records_a_live_graph_and_finishes_the_file_on_a_signal(spawn, ros_context, tmp_path,
-                                                                  sig):
+def test_records_a_live_graph_and_finishes_the_file_on_a_signal(
+        spawn, ros_context, tmp_path, sig):
     from weld_msgs.msg import SeamPath
     from weld_msgs.qos import LATCHED, SEAM_PATH
     out = tmp_path / 'rec.mcap'
@@ -88,8 +88,7 @@ def test_records_a_live_graph_and_finishes_the_file_on_a_signal(spawn, ros_conte
 
 
 @pytest.mark.e2e
-def test_killed_recorder_leaves_a_file_readable_to_its_last_chunk(spawn, ros_context,
-                                                                    tmp_path):
+def test_killed_recorder_leaves_a_file_readable_to_its_last_chunk(spawn, ros_context, tmp_path):
     out = tmp_path / 'killed.mcap'
     chatter = ros_context.node.create_publisher(String, '/chatter', RELIABLE)
     recorder = spawn('node:weld_perception/bag_recorder', '-o', out, '--topics', '/chatter',

@@ -306,8 +306,8 @@ def _chunk_counts(path):
         summary = reader.get_summary()
         counts = []
         for c in summary.chunk_indexes:
-            counts.append(sum(1 for m in reader.iter_messages(starting_at=c.message_start_time,
-                                                              ending_before=c.message_end_time + 1)))
+            counts.append(sum(1 for m in reader.iter_messages(
+                starting_at=c.message_start_time, ending_before=c.message_end_time + 1)))
         return counts
 
 

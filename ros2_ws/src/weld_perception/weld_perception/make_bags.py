@@ -6,11 +6,11 @@ Each bag holds, per frame, ``/camera/image_raw/compressed`` (sensor_msgs/Compres
 quality 85) or ``/camera/image_raw`` (sensor_msgs/Image bgr8, the one raw bag),
 ``/camera/camera_info`` (sensor_msgs/CameraInfo of the calibrated camera) and
 ``/ground_truth/seam`` (weld_msgs/SeamPath, base_link, confidence 1), all with the frame's stamp.
-Frames are 0.2 s apart (5 fps), 20 per bag (4 s); the raw bag has 2 frames 1 s apart. Stamps start at
-2025-12-14 08:13:20 UTC (1765700000 s) and each message is logged 2 ms after its stamp, as a
-recorder on the camera's machine would. Offered QoS are those of weld_msgs.qos as DDS discovery
-reports them to ``ros2 bag record``. Nothing depends on the clock or the environment, so the
-same code and pinned packages write the same bytes.
+Frames are 0.2 s apart (5 fps), 20 per bag (4 s); the raw bag has 2 frames 1 s apart. Stamps
+start at 2025-12-14 08:13:20 UTC (1765700000 s) and each message is logged 2 ms after its
+stamp, as a recorder on the camera's machine would. Offered QoS are those of weld_msgs.qos as
+DDS discovery reports them to ``ros2 bag record``. Nothing depends on the clock or the
+environment, so the same code and pinned packages write the same bytes.
 """
 
 from __future__ import annotations

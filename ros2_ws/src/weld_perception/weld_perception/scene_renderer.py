@@ -271,8 +271,6 @@ class _PlateMap:
     pixel_m: np.ndarray        # (H, W) float32 [m] side of a pixel's footprint on the plate
     xr: np.ndarray             # (H, W) float32 [m] x - X_REF, for texture coordinates
     yr: np.ndarray             # (H, W) float32 [m] y - Y_REF
-
-
     origin: tuple[int, int] = (0, 0)   # (row, col) of this window in the image [px]
 
     def window(self, r0: int, r1: int, c0: int, c1: int) -> '_PlateMap':
@@ -564,8 +562,8 @@ def _build_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
     sigma = rng.uniform(0.08, 0.14)
     grad = rng.uniform(-1.2, 1.2, 2)
     lx, ly = pm.xr - np.float32(lamp[0] - X_REF), pm.yr - np.float32(lamp[1] - Y_REF)
-    light = (np.float32(0.72) + np.float32(0.42) * np.exp((lx * lx + ly * ly)
-                                                           * np.float32(-0.5 / sigma ** 2))
+    spot = np.exp((lx * lx + ly * ly) * np.float32(-0.5 / sigma ** 2))
+    light = (np.float32(0.72) + np.float32(0.42) * spot
              + np.float32(grad[0]) * (pm.xr + np.float32(X_REF - 0.25))
              + np.float32(grad[1]) * (pm.yr + np.float32(Y_REF)))
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
