@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
 import tempfile
 import time
@@ -157,6 +158,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--frames', type=int, default=60, help='frames to write and replay')
     args = parser.parse_args()
+    # keep the replay to this machine and away from other runs' camera topics
+    os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     n = args.frames
     frames = _frames()
     with tempfile.TemporaryDirectory(prefix='bag_replay_') as tmp:
