@@ -275,3 +275,12 @@ def test_make_bags_regenerates_the_committed_bag_bit_for_bit(tmp_path, name):
     path = make_bags.write_bag(plan, tmp_path)
     assert path.read_bytes() == (BAGS / f'{name}.mcap').read_bytes(), \
         f'{name}: make bags output differs from bags/{name}.mcap'
+
+
+def test_make_bags_command_line(capsys):
+    assert make_bags.main(['--list']) == 0
+    listed = capsys.readouterr().out
+    assert all(p.name in listed for p in make_bags.bag_plans())
+    with pytest.raises(SystemExit) as exc:
+        make_bags.main(['--only', 'nope'])
+    assert exc.value.code == 2 and "unknown bag(s) ['nope']" in capsys.readouterr().err

@@ -14,6 +14,10 @@ below ``gap_m / 2``, antialiased over the pixel's footprint. The ground-truth ce
 pixels is ``CameraModel.project`` of the same base_link polyline, so both agree to the camera
 model's precision.
 
+Speed: the first frame of a scene draws its static layers (plates, textures, light; about
+1.5 s on one core, cached for up to 6 scenes), every frame after that takes about 0.1 s (noise,
+flicker, flash). ``scene_ground_truth`` gives the ground truth without drawing anything.
+
 Determinism: a scene's static part is drawn from ``numpy.random.default_rng(seed)`` and each
 frame's noise, flicker and flash from ``default_rng([seed, frame_index])``; the same spec and
 camera give the same bytes. Camera and plates are still; only noise, flicker, glare intensity
