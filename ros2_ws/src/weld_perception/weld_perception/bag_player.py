@@ -104,6 +104,10 @@ class BagPlayer(Node):
         for info in self.reader.topics.values():
             if self._wanted(info.name):
                 self._publisher_for(info)
+        missing = sorted(set(self.only_topics) - set(self.reader.topics))
+        if missing and self.reader.complete:
+            self.get_logger().warning(f'not in the bag: {missing}; it has '
+                                      f'{sorted(self.reader.topics)}')
         n = len(self.reader.topics)
         self.get_logger().info(
             f'playing {self.reader.path} ({n} topics'
@@ -286,6 +290,7 @@ def overrides_from_args(args: argparse.Namespace) -> list[Parameter]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from rclpy.exceptions import InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
     argv = list(sys.argv if argv is None else argv)
     ours, ros_args = split_ros_args(argv[1:])
@@ -305,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
         while rclpy.ok() and not node.finished.is_set():
             rclpy.spin_once(node, timeout_sec=0.1)
         return 0
-    except BagError as exc:
+    except (BagError, InvalidParameterValueException) as exc:
         print(f'bag_player: {exc}', file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -239,6 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from rclpy.exceptions import InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
     argv = list(sys.argv if argv is None else argv)
     ours, ros_args = split_ros_args(argv[1:])
@@ -253,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         node = BagRecorder(parameter_overrides=overrides)
         rclpy.spin(node)
         return 0
-    except BagError as exc:
+    except (BagError, InvalidParameterValueException) as exc:
         print(f'bag_recorder: {exc}', file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
