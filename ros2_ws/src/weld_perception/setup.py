@@ -24,6 +24,8 @@ setup(
             'seam_detector = weld_perception.seam_detector_node:main',
             'camera_node = weld_perception.camera_node:main',
             'weld-seam = weld_perception.seam_cli:main',
+            'bag_player = weld_perception.bag_player:main',
+            'bag_recorder = weld_perception.bag_recorder:main',
         ],
     },
 )

@@ -14,6 +14,10 @@ below ``gap_m / 2``, antialiased over the pixel's footprint. The ground-truth ce
 pixels is ``CameraModel.project`` of the same base_link polyline, so both agree to the camera
 model's precision.
 
+Speed: the first frame of a scene draws its static layers (plates, textures, light; about
+1.5 s on one core, cached for up to 6 scenes), every frame after that takes about 0.1 s (noise,
+flicker, flash). ``scene_ground_truth`` gives the ground truth without drawing anything.
+
 Determinism: a scene's static part is drawn from ``numpy.random.default_rng(seed)`` and each
 frame's noise, flicker and flash from ``default_rng([seed, frame_index])``; the same spec and
 camera give the same bytes. Camera and plates are still; only noise, flicker, glare intensity
@@ -271,8 +275,6 @@ class _PlateMap:
     pixel_m: np.ndarray        # (H, W) float32 [m] side of a pixel's footprint on the plate
     xr: np.ndarray             # (H, W) float32 [m] x - X_REF, for texture coordinates
     yr: np.ndarray             # (H, W) float32 [m] y - Y_REF
-
-
     origin: tuple[int, int] = (0, 0)   # (row, col) of this window in the image [px]
 
     def window(self, r0: int, r1: int, c0: int, c1: int) -> '_PlateMap':
@@ -564,8 +566,8 @@ def _build_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
     sigma = rng.uniform(0.08, 0.14)
     grad = rng.uniform(-1.2, 1.2, 2)
     lx, ly = pm.xr - np.float32(lamp[0] - X_REF), pm.yr - np.float32(lamp[1] - Y_REF)
-    light = (np.float32(0.72) + np.float32(0.42) * np.exp((lx * lx + ly * ly)
-                                                           * np.float32(-0.5 / sigma ** 2))
+    spot = np.exp((lx * lx + ly * ly) * np.float32(-0.5 / sigma ** 2))
+    light = (np.float32(0.72) + np.float32(0.42) * spot
              + np.float32(grad[0]) * (pm.xr + np.float32(X_REF - 0.25))
              + np.float32(grad[1]) * (pm.yr + np.float32(Y_REF)))
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
