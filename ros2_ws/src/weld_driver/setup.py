@@ -21,6 +21,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'weld_driver = weld_driver.driver_node:main',
+            'servo_bus_sim = weld_driver.servo_bus_sim:main',
+            'welder_sim = weld_driver.welder_sim:main',
         ],
     },
 )

@@ -1,0 +1,203 @@
+"""The bus loop: a thread that runs the Executor at the control rate. Pure (no rclpy).
+
+Each period: sync-read the servos; on a failed read or a hardware error, arc off at once; step
+the Executor; switch the torch (arc first); then torque and sync-write the goal. Callers on
+other threads (the ROS executor) only latch requests (plan, start, e-stop) and read snapshots,
+so nothing here ever blocks a ROS callback. An e-stop also opens the trigger relay directly from
+the caller's thread, before the loop even sees it.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+import threading
+import time
+import traceback
+from typing import Callable
+
+import numpy as np
+
+from weld_driver import executor as ex
+from weld_driver.executor import Command, Executor
+from weld_driver.servo_bus import BusReading, ServoBus
+from weld_driver.torch import FAULT, Torch, TorchSnapshot
+
+
+@dataclasses.dataclass
+class LoopSnapshot:
+    """The latest period: measured state, the command, the torch, loop timing."""
+
+    stamp: float                     # [s] time.monotonic() of the read
+    reading: BusReading | None       # the last sync read (may be not ok)
+    command: Command | None
+    torch: TorchSnapshot
+    torque_on: bool
+    loop_hz: float                   # [Hz] mean over the recent periods
+    jitter_p99_ms: float             # [ms] 99th percentile |period - nominal|
+    periods: int
+    crc_failures: int
+    timeouts: int
+    plan_stamp: tuple[int, int]
+
+
+class ControlLoop:
+    """Runs bus, executor and torch at rate_hz in its own thread.
+
+    :param bus: an open, configured ServoBus
+    :param torch: the Torch
+    :param executor: the Executor (its params say hold_on_fault and watchdog_timeout)
+    :param rate_hz: [Hz] control rate
+    :param log: called with (level, text) for events worth a log line
+    """
+
+    def __init__(self, bus: ServoBus, torch: Torch, executor: Executor, rate_hz: float = 200.0,
+                 log: Callable[[str, str], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic):
+        if rate_hz <= 0:
+            raise ValueError(f'rate_hz = {rate_hz}: must be positive')
+        self.bus, self.torch, self.executor = bus, torch, executor
+        self.period = 1.0 / rate_hz
+        self.log = log or (lambda level, text: None)
+        self.clock = clock
+        self.torque_on = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._snapshot: LoopSnapshot | None = None
+        self._starts: collections.deque[float] = collections.deque(maxlen=1000)
+        self.heartbeat = clock()
+        self._last_fault = ''
+        self._plan_stamp = (0, 0)
+        self.supervisor_fault = ''
+        self.nice = -10
+
+    # --- requests from other threads ----------------------------------------------------------
+    def estop(self, active: bool) -> None:
+        """Latch or clear the e-stop. True opens the trigger relay here and now."""
+        if active:
+            self.torch.fault('e-stop: /weld/estop is true')
+        if self.executor.set_estop(active):
+            self.log('warn' if active else 'info',
+                     'e-stop latched: arc off, motion held' if active else 'e-stop cleared')
+
+    def supervise(self) -> str:
+        """Called from another thread (a ROS timer): the watchdog on the loop itself.
+
+        When no period has completed within watchdog_timeout, the arc goes off from this thread
+        and the executor aborts. Returns the fault text, or ''.
+        """
+        timeout = self.executor.params.watchdog_timeout
+        late = self.clock() - self.heartbeat
+        if self._thread is not None and late > timeout:
+            why = (f'watchdog: control loop stalled for {late * 1000:.0f} ms '
+                   f'(limit {timeout * 1000:.0f} ms)')
+            self.torch.fault(why)
+            self.executor.abort(why)
+            if why != self.supervisor_fault:
+                self.log('error', why)
+            self.supervisor_fault = why
+            return why
+        self.supervisor_fault = ''
+        return ''
+
+    def snapshot(self) -> LoopSnapshot | None:
+        with self._lock:
+            return self._snapshot
+
+    # --- the loop -----------------------------------------------------------------------------
+    def start(self) -> None:
+        self.heartbeat = self.clock()
+        self._thread = threading.Thread(target=self._run, name='weld_driver_bus', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            # a control loop outranks the ROS executor and other work (best effort: needs
+            # CAP_SYS_NICE; the thread keeps the default priority otherwise)
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.nice)
+        except (OSError, AttributeError):
+            pass
+        next_t = self.clock()
+        while not self._stop.is_set():
+            start = self.clock()
+            self._starts.append(start)
+            try:
+                self.cycle(start)
+            except Exception as exc:  # the loop must survive and fail safe
+                why = f'control loop error: {exc!r}'
+                self.torch.fault(why)
+                self.executor.abort(why)
+                self.log('error', why + '\n' + traceback.format_exc())
+            self.heartbeat = self.clock()
+            next_t += self.period
+            delay = next_t - self.clock()
+            if delay < -self.period:
+                next_t = self.clock()    # too late: restart the schedule, do not burst
+            elif delay > 0:
+                self._stop.wait(delay)
+
+    def cycle(self, now: float) -> Command:
+        """One control period (public so tests and benchmarks can step it)."""
+        reading = self.bus.read_state()
+        bus_fault = '' if reading.ok else reading.reason
+        if bus_fault:
+            self.torch.fault(bus_fault)           # arc off before anything else
+        measured = reading.positions if np.all(np.isfinite(reading.positions)) else None
+        cmd = self.executor.step(now, measured, bus_fault)
+        if cmd.fault:
+            self.torch.fault(cmd.fault)
+        else:
+            if cmd.state not in (ex.ABORTED, ex.ESTOP):
+                self.torch.reset()
+            self.torch.update(now, cmd.want_gas, cmd.want_arc)
+        if cmd.fault and not self._last_fault:
+            self.log('error', f'fault: {cmd.fault}; arc off, '
+                              f'{"holding position" if cmd.torque is None else "torque off"}')
+            if not reading.ok and reading.failed_ids:
+                self.log('error', f'bus diagnosis: {self.bus.diagnose()}')
+        self._last_fault = cmd.fault
+        if cmd.torque is True and not self.torque_on:
+            res = self.bus.set_torque(True)
+            self.torque_on = res.ok
+            if not res.ok:
+                self.executor.abort(f'torque on failed: {res.reason}')
+        elif cmd.torque is False and self.torque_on:
+            self.bus.set_torque(False)
+            self.torque_on = False
+        if cmd.goal is not None and self.torque_on:
+            self.bus.write_goals(cmd.goal)
+        if self.executor.plan is not None:
+            self._plan_stamp = self.executor.plan.stamp
+        self._publish(now, reading, cmd)
+        return cmd
+
+    def _publish(self, now: float, reading: BusReading, cmd: Command) -> None:
+        starts = np.array(self._starts)
+        if len(starts) > 2:
+            periods = np.diff(starts)
+            hz = 1.0 / float(np.mean(periods))
+            jitter = float(np.percentile(np.abs(periods - self.period), 99)) * 1000.0
+        else:
+            hz, jitter = 0.0, 0.0
+        snap = LoopSnapshot(now, reading, cmd, self.torch.snapshot(), self.torque_on, hz, jitter,
+                            len(self._starts), self.bus.crc_failures, self.bus.timeouts,
+                            self._plan_stamp)
+        with self._lock:
+            self._snapshot = snap
+
+    def stop(self, torque_off: bool = True) -> None:
+        """Shutdown: arc off first (trigger, then gas), stop the thread, then torque off or
+        hold the last goal (the servos keep their goal while powered)."""
+        self.torch.off()
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        if torque_off and self.bus.is_open:
+            self.bus.set_torque(False)
+            self.torque_on = False
+
+    @property
+    def torch_in_fault(self) -> bool:
+        return self.torch.snapshot().state == FAULT

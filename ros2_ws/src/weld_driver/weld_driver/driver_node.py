@@ -1,0 +1,394 @@
+"""The weld_driver node: Dynamixel arm + MIG torch, executing /weld/trajectory safely.
+
+Converts messages and declares parameters; the work is in servo_bus, torch, executor and
+control_loop. The bus loop runs in its own thread (control_loop.ControlLoop); callbacks here
+only latch requests and publish snapshots, so the ROS executor is never blocked.
+
+Subscribes /weld/trajectory (weld_msgs/WeldTrajectory), /weld/estop (std_msgs/Bool, latched).
+Service /weld/start (std_srvs/Trigger). Publishes /joint_states, /weld/tcp_pose,
+/weld/torch_state, /weld/execution_state, /diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+from weld_kinematics.arm_model import load_arm
+from weld_kinematics.errors import ArmFileError
+from weld_kinematics.kinematics import forward_transform
+from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
+from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
+                           TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)
+
+from weld_driver import executor as ex
+from weld_driver import torch as tc
+from weld_driver.control_loop import ControlLoop
+from weld_driver.errors import DriverError, PlanError
+from weld_driver.servo_bus import ServoBus, joint_servos
+
+EXEC_STATES = {ex.IDLE: ExecutionState.STATE_IDLE,
+               ex.WAITING_START: ExecutionState.STATE_WAITING_START,
+               ex.EXECUTING: ExecutionState.STATE_EXECUTING, ex.DONE: ExecutionState.STATE_DONE,
+               ex.ABORTED: ExecutionState.STATE_ABORTED, ex.ESTOP: ExecutionState.STATE_ESTOP}
+TORCH_STATES = {tc.IDLE: TorchState.STATE_IDLE, tc.PREFLOW: TorchState.STATE_PREFLOW,
+                tc.ARC_ON: TorchState.STATE_ARC_ON, tc.POSTFLOW: TorchState.STATE_POSTFLOW,
+                tc.FAULT: TorchState.STATE_FAULT}
+
+# name: (default, description, read_only, (min, max) or None)
+PARAMETERS = {
+    'port': ('/dev/ttyUSB0', 'serial device of the Dynamixel bus (U2D2 / USB-RS485)', True,
+             None),
+    'baud_rate': (1000000, 'bus baud rate [bit/s]', True, (9600, 4500000)),
+    'latency_timer_ms': (8.0, "USB-serial adapter latency timer [ms]; set the adapter's to "
+                              'match (1 on real hardware)', True, (0.0, 32.0)),
+    'bus_retries': (1, 'extra sync-read attempts after a missing or corrupt reply [1]', True,
+                    (0, 5)),
+    'servo_model': ('XM430-W350', 'servo model expected on every id (checked by PING)', True,
+                    None),
+    'arm_file': ('', "arm description file; '' = weld_kinematics config/arm.yaml "
+                     '(servo ids, offsets, directions, limits)', True, None),
+    'torch_backend': ('sim', "'relay': LCUS USB relay board on torch_port; 'sim': the same "
+                             'relay protocol decoded in memory', True, None),
+    'torch_port': ('', 'serial device of the relay board (torch_backend relay)', True, None),
+    'control_rate_hz': (200.0, 'control loop rate [Hz]', True, (100.0, 1000.0)),
+    'publish_rate_hz': (50.0, 'rate of /joint_states and /weld/tcp_pose [Hz]', True,
+                        (1.0, 200.0)),
+    'following_error_limit': (0.1, 'abort when |commanded - measured| exceeds this [rad]',
+                              False, (0.001, 1.0)),
+    'watchdog_timeout': (0.1, 'arc off and abort when the control loop misses this long [s]; '
+                              'also the servos\' own bus watchdog', True, (0.02, 2.0)),
+    'preflow_time': (0.3, 'shielding gas before the arc strikes [s]', False, (0.0, 10.0)),
+    'postflow_time': (0.5, 'shielding gas after the arc ends [s]', False, (0.0, 30.0)),
+    'start_tolerance': (0.02, 'further than this from the first point [rad], a slow approach '
+                              'move (arc off) comes first', False, (0.001, 0.5)),
+    'auto_start': (False, 'execute the first valid plan without /weld/start (once)', False,
+                   None),
+    'hold_on_fault': (True, 'after a fault hold position (true) or turn torque off (false)',
+                      False, None),
+    'torque_off_on_shutdown': (True, 'turn torque off on shutdown, after the arc is off (the '
+                                     'arm then rests on its own weight)', True, None),
+}
+
+
+def _stamp_tuple(stamp) -> tuple[int, int]:
+    return int(stamp.sec), int(stamp.nanosec)
+
+
+def plan_from_msg(msg: WeldTrajectory, arm_joint_names: list[str]) -> ex.Plan:
+    """A Plan from a WeldTrajectory; PlanError naming the bad field."""
+    traj = msg.trajectory
+    points = list(traj.points)
+    if not points:
+        raise PlanError('trajectory has no points')
+    n = len(traj.joint_names)
+    for i, p in enumerate(points):
+        if len(p.positions) != n:
+            raise PlanError(f'point {i} has {len(p.positions)} positions for {n} joints')
+    times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in points]
+    positions = [list(p.positions) for p in points]
+    velocities = [list(p.velocities) for p in points] \
+        if all(len(p.velocities) == n for p in points) else None
+    return ex.plan_from_arrays(list(traj.joint_names), arm_joint_names, times, positions,
+                               velocities, msg.arc_on_time, msg.weld_start_time,
+                               msg.weld_end_time, msg.arc_off_time, msg.wire_feed_speed,
+                               msg.voltage, _stamp_tuple(msg.header.stamp))
+
+
+def _quaternion(rot: np.ndarray) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation matrix."""
+    w = math.sqrt(max(0.0, 1.0 + rot[0, 0] + rot[1, 1] + rot[2, 2])) / 2.0
+    x = math.copysign(math.sqrt(max(0.0, 1.0 + rot[0, 0] - rot[1, 1] - rot[2, 2])) / 2.0,
+                      rot[2, 1] - rot[1, 2])
+    y = math.copysign(math.sqrt(max(0.0, 1.0 - rot[0, 0] + rot[1, 1] - rot[2, 2])) / 2.0,
+                      rot[0, 2] - rot[2, 0])
+    z = math.copysign(math.sqrt(max(0.0, 1.0 - rot[0, 0] - rot[1, 1] + rot[2, 2])) / 2.0,
+                      rot[1, 0] - rot[0, 1])
+    return x, y, z, w
+
+
+class DriverNode(Node):
+    """Node `weld_driver`."""
+
+    def __init__(self, **kwargs):
+        super().__init__('weld_driver', **kwargs)
+        self._declare_parameters()
+        p = self.param
+        self.arm = load_arm(p('arm_file') or None)
+        self.torch = tc.Torch(tc.make_backend(p('torch_backend'), p('torch_port')),
+                              p('preflow_time'), p('postflow_time'))
+        self.executor_core = ex.Executor(self.arm, ex.ExecutorParams(
+            following_error_limit=p('following_error_limit'),
+            watchdog_timeout=p('watchdog_timeout'), preflow_time=p('preflow_time'),
+            start_tolerance=p('start_tolerance'), auto_start=p('auto_start'),
+            hold_on_fault=p('hold_on_fault')), torch_ready=self._torch_ready)
+        self.bus = ServoBus(joint_servos(self.arm), p('port'), p('baud_rate'),
+                            p('servo_model'), p('latency_timer_ms'), p('bus_retries'))
+        self.loop: ControlLoop | None = None
+        self._bus_error = ''
+        self._last_torch = None
+        self._last_exec = None
+        self._exec_published = 0.0
+
+        self.pub_joints = self.create_publisher(JointState, JOINT_STATES, qos_for(JOINT_STATES))
+        self.pub_tcp = self.create_publisher(PoseStamped, TCP_POSE, qos_for(TCP_POSE))
+        self.pub_torch = self.create_publisher(TorchState, TORCH_STATE, qos_for(TORCH_STATE))
+        self.pub_exec = self.create_publisher(ExecutionState, EXECUTION_STATE,
+                                              qos_for(EXECUTION_STATE))
+        self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
+        self.create_subscription(WeldTrajectory, TRAJECTORY, self._on_trajectory,
+                                 qos_for(TRAJECTORY))
+        self.create_subscription(Bool, ESTOP, self._on_estop, qos_for(ESTOP))
+        self.create_service(Trigger, START_SERVICE, self._on_start)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(1.0 / p('publish_rate_hz'), self._publish)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(1.0, self._open_bus)
+        self._open_bus()
+        self.get_logger().info(
+            f'weld_driver: bus {p("port")} @ {p("baud_rate")} bit/s, servos '
+            f'{self.bus.ids}, torch {self.torch.backend.name}, {p("control_rate_hz"):.0f} Hz, '
+            f'auto_start {p("auto_start")}; torque and arc off until commanded')
+
+    # --- parameters ---------------------------------------------------------------------------
+    def _declare_parameters(self) -> None:
+        for name, (default, text, read_only, bounds) in PARAMETERS.items():
+            desc = ParameterDescriptor(description=text, read_only=read_only)
+            if bounds is not None and isinstance(default, float):
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(bounds[0]), to_value=float(bounds[1]), step=0.0)]
+            elif bounds is not None and isinstance(default, int) and not isinstance(default,
+                                                                                    bool):
+                desc.integer_range = [IntegerRange(from_value=int(bounds[0]),
+                                                   to_value=int(bounds[1]), step=0)]
+            self.declare_parameter(name, default, desc)
+
+    def param(self, name: str):
+        return self.get_parameter(name).value
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        core = self.executor_core.params
+        for prm in params:
+            if prm.name == 'following_error_limit':
+                core.following_error_limit = float(prm.value)
+            elif prm.name == 'preflow_time':
+                self.torch.preflow_time = core.preflow_time = float(prm.value)
+            elif prm.name == 'postflow_time':
+                self.torch.postflow_time = float(prm.value)
+            elif prm.name == 'start_tolerance':
+                core.start_tolerance = float(prm.value)
+            elif prm.name == 'auto_start':
+                core.auto_start = bool(prm.value)
+            elif prm.name == 'hold_on_fault':
+                core.hold_on_fault = bool(prm.value)
+        return SetParametersResult(successful=True)
+
+    # --- bus ----------------------------------------------------------------------------------
+    def _open_bus(self) -> None:
+        if self.loop is not None:
+            return
+        res = self.bus.open()
+        if res.ok:
+            res = self.bus.configure(self.arm.max_velocities * 1.25,
+                                     self.arm.max_accelerations * 4.0,
+                                     bus_watchdog_s=self.param('watchdog_timeout'))
+        if not res.ok:
+            if res.reason != self._bus_error:
+                self.get_logger().error(f'servo bus not ready: {res.reason}; retrying every 1 s')
+            self._bus_error = res.reason
+            self.bus.close()
+            return
+        self._bus_error = ''
+        self.loop = ControlLoop(self.bus, self.torch, self.executor_core,
+                                self.param('control_rate_hz'), log=self._log)
+        self.loop.start()
+        self.get_logger().info(f'servo bus ready: {len(self.bus.ids)} x {self.bus.model} '
+                               f'on {self.bus.port_name}, torque off')
+
+    def _log(self, level: str, text: str) -> None:
+        # one call site per severity: rclpy's logger refuses a severity change at a call site
+        if level == 'error':
+            self.get_logger().error(text)
+        elif level == 'warn':
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
+
+    def _torch_ready(self) -> str:
+        snap = self.torch.snapshot()
+        return snap.fault or ('torch in FAULT' if snap.state == tc.FAULT else '')
+
+    # --- callbacks ----------------------------------------------------------------------------
+    def _on_trajectory(self, msg: WeldTrajectory) -> None:
+        try:
+            plan = plan_from_msg(msg, self.arm.joint_names)
+            tc.check_set_points(plan.wire_feed_speed, plan.voltage)
+        except DriverError as exc:
+            self.get_logger().error(f'trajectory stamped {_stamp_tuple(msg.header.stamp)} '
+                                    f'rejected: {exc}')
+            return
+        accepted, text = self.executor_core.offer_plan(plan)
+        if accepted:
+            self.torch.set_points(plan.wire_feed_speed, plan.voltage)
+            self.get_logger().info(f'trajectory stamped {plan.stamp} ({len(plan.times)} points, '
+                                   f'{plan.duration:.2f} s): {text}')
+        else:
+            self.get_logger().warning(f'trajectory stamped {plan.stamp} {text}')
+
+    def _on_estop(self, msg: Bool) -> None:
+        if self.loop is not None:
+            self.loop.estop(bool(msg.data))
+        else:
+            if msg.data:
+                self.torch.fault('e-stop: /weld/estop is true')
+            self.executor_core.set_estop(bool(msg.data))
+
+    def _on_start(self, request, response):
+        if self.loop is None:
+            response.success, response.message = False, f'servo bus not ready: {self._bus_error}'
+            return response
+        response.success, response.message = self.executor_core.request_start()
+        self.get_logger().info(f'/weld/start: {response.message}')
+        return response
+
+    # --- publishing ---------------------------------------------------------------------------
+    def _publish(self) -> None:
+        if self.loop is not None:
+            self.loop.supervise()
+        stamp = self.get_clock().now().to_msg()
+        snap = self.loop.snapshot() if self.loop is not None else None
+        reading = snap.reading if snap is not None else None
+        if reading is not None and np.all(np.isfinite(reading.positions)):
+            js = JointState()
+            js.header.stamp = stamp
+            js.name = self.arm.joint_names
+            js.position = [float(v) for v in reading.positions]
+            js.velocity = [float(v) for v in reading.velocities]
+            self.pub_joints.publish(js)
+            pose = PoseStamped()
+            pose.header.stamp, pose.header.frame_id = stamp, 'base_link'
+            t = forward_transform(self.arm, reading.positions)
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(
+                float, t[:3, 3])
+            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+             pose.pose.orientation.w) = _quaternion(t[:3, :3])
+            self.pub_tcp.publish(pose)
+        self._publish_torch(stamp)
+        self._publish_execution(stamp, snap)
+
+    def _publish_torch(self, stamp) -> None:
+        s = self.torch.snapshot()
+        key = (s.state, s.arc_on, s.gas_on, s.fault, s.wire_feed_speed, s.voltage)
+        if key == self._last_torch:
+            return
+        self._last_torch = key
+        msg = TorchState()
+        msg.header.stamp = stamp
+        msg.state = TORCH_STATES[s.state]
+        msg.arc_on, msg.gas_on = s.arc_on, s.gas_on
+        msg.wire_feed_speed, msg.voltage = s.wire_feed_speed, s.voltage
+        msg.backend, msg.fault = s.backend, s.fault
+        self.pub_torch.publish(msg)
+
+    def _publish_execution(self, stamp, snap) -> None:
+        core = self.executor_core
+        cmd = snap.command if snap is not None else None
+        state = cmd.state if cmd is not None else core.state
+        reason = cmd.reason if cmd is not None else (core.reason or self._bus_error)
+        if self.loop is None and self._bus_error:
+            reason = f'servo bus not ready: {self._bus_error}'
+        key = (state, reason)
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if key == self._last_exec and not (state == ex.EXECUTING
+                                           and now - self._exec_published >= 0.1):
+            return
+        self._last_exec, self._exec_published = key, now
+        msg = ExecutionState()
+        msg.header.stamp = stamp
+        msg.state = EXEC_STATES[state]
+        msg.reason = reason
+        if cmd is not None:
+            msg.progress = float(cmd.progress)
+            msg.time_from_start = float(cmd.time_from_start)
+            msg.following_error = float(cmd.following_error)
+        plan_stamp = snap.plan_stamp if snap is not None else (0, 0)
+        msg.plan_stamp = TimeMsg(sec=plan_stamp[0], nanosec=plan_stamp[1])
+        self.pub_exec.publish(msg)
+
+    def _publish_diagnostics(self) -> None:
+        snap = self.loop.snapshot() if self.loop is not None else None
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        bus = DiagnosticStatus(name='weld_driver: servo bus', hardware_id=self.bus.port_name)
+        if snap is None:
+            bus.level, bus.message = DiagnosticStatus.ERROR, f'not ready: {self._bus_error}'
+        else:
+            ok = snap.reading is not None and snap.reading.ok
+            bus.level = DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR
+            bus.message = 'ok' if ok else (snap.reading.reason if snap.reading else 'no read')
+            bus.values = [KeyValue(key=k, value=v) for k, v in (
+                ('loop_hz', f'{snap.loop_hz:.1f}'), ('jitter_p99_ms', f'{snap.jitter_p99_ms:.2f}'),
+                ('crc_failures', str(snap.crc_failures)), ('timeouts', str(snap.timeouts)),
+                ('torque_on', str(snap.torque_on)))]
+        t = self.torch.snapshot()
+        torch = DiagnosticStatus(name='weld_driver: torch', hardware_id=t.backend,
+                                 level=DiagnosticStatus.ERROR if t.state == tc.FAULT
+                                 else DiagnosticStatus.OK,
+                                 message=t.fault or t.state)
+        arr.status = [bus, torch]
+        self.pub_diag.publish(arr)
+
+    def shutdown(self) -> None:
+        """Arc off first, then stop the loop, then torque (torque_off_on_shutdown)."""
+        self.torch.off()
+        if self.loop is not None:
+            self.loop.stop(torque_off=self.param('torque_off_on_shutdown'))
+        self.torch.close()
+        self.bus.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv if argv is None else argv
+    if any(a in ('-h', '--help') for a in argv[1:]) and '--ros-args' not in argv:
+        print(__doc__)
+        print('Parameters (--ros-args -p name:=value, defaults in config/weld_driver.yaml):')
+        for name, (default, text, read_only, bounds) in PARAMETERS.items():
+            extra = f' range {bounds}' if bounds else ''
+            print(f'  {name} (default {default!r}{", read-only" if read_only else ""}'
+                  f'{extra}): {text}')
+        return 0
+    # The bus thread polls the serial port between GIL hand-overs; Python's default 5 ms switch
+    # interval would let the ROS executor thread hold it long enough to look like a bus timeout.
+    sys.setswitchinterval(0.0005)
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = DriverNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ArmFileError, DriverError) as exc:
+        print(f'weld_driver: {exc}', file=sys.stderr)
+        return 1
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,290 @@
+"""The MIG torch: a state machine over a USB-serial relay board. Pure Python (no rclpy).
+
+States: IDLE -> PREFLOW (gas on) -> ARC_ON (trigger closed) -> POSTFLOW (trigger open, gas on)
+-> IDLE, and FAULT (trigger open at once; gas closes after the postflow time; needs reset()).
+The arc is never lit before preflow_time of gas, and every path that ends an arc opens the
+trigger relay before anything else.
+
+Hardware: a CH340 "LCUS" USB relay module (LCUS-1 / LCUS-2 family, sold under many names), at
+9600 baud 8N1. Each command is 4 bytes ``A0 <relay> <state> <checksum>`` with relay 1..n,
+state 1 = closed (on) / 0 = open (off), checksum = (0xA0 + relay + state) & 0xFF, e.g.
+``A0 01 01 A2`` closes relay 1 and ``A0 01 00 A1`` opens it. The board sends nothing back.
+
+Wiring (see the package README): relay 1 (normally open contact) in parallel with the gun
+switch on the welder's torch-trigger line; relay 2 (normally open) in series with the 24 V
+supply of a separate shielding-gas solenoid. With no separate solenoid (the welder opens its own
+gas valve on trigger) leave relay 2 unconnected: preflow then only delays the strike.
+Wire feed speed and voltage are set on the welder's front panel; the set-points here are what
+the plan asked for and are reported in weld_msgs/TorchState.
+
+Backends: ``RelayBackend(port)`` writes those bytes to a serial port (a real board, or the
+welder_sim pty); ``SimRelayBackend()`` decodes the same bytes in memory. Both run through the
+same Torch, so timing and interlocks are identical.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+from weld_driver.errors import TorchError
+
+IDLE, PREFLOW, ARC_ON, POSTFLOW, FAULT = 'IDLE', 'PREFLOW', 'ARC_ON', 'POSTFLOW', 'FAULT'
+STATES = (IDLE, PREFLOW, ARC_ON, POSTFLOW, FAULT)
+
+TRIGGER_RELAY = 1
+GAS_RELAY = 2
+RELAY_BAUD = 9600
+
+MAX_WIRE_FEED_SPEED = 0.5    # [m/s] (30 m/min: above any MIG wire feeder)
+MAX_VOLTAGE = 50.0           # [V]
+
+
+def relay_command(relay: int, on: bool) -> bytes:
+    """The 4-byte LCUS command that closes (on) or opens relay 1..8."""
+    if not 1 <= relay <= 8:
+        raise TorchError(f'relay {relay}: the board has relays 1..8')
+    state = 1 if on else 0
+    return bytes([0xA0, relay, state, (0xA0 + relay + state) & 0xFF])
+
+
+class RelayDecoder:
+    """Decodes LCUS relay commands from a byte stream (resynchronises on 0xA0)."""
+
+    def __init__(self):
+        self._buf = bytearray()
+        self.bad = 0
+
+    def feed(self, data: bytes) -> list[tuple[int, bool]]:
+        """Append bytes; return each complete, valid (relay, on) command."""
+        self._buf.extend(data)
+        out = []
+        while len(self._buf) >= 4:
+            if self._buf[0] != 0xA0:
+                del self._buf[0]
+                self.bad += 1
+                continue
+            relay, state, checksum = self._buf[1], self._buf[2], self._buf[3]
+            if state in (0, 1) and 1 <= relay <= 8 and checksum == (0xA0 + relay + state) & 0xFF:
+                out.append((relay, bool(state)))
+                del self._buf[:4]
+            else:
+                del self._buf[0]
+                self.bad += 1
+        return out
+
+
+class RelayBackend:
+    """A relay board on a serial port (a real board, or welder_sim's pty)."""
+
+    def __init__(self, port: str, baud_rate: int = RELAY_BAUD):
+        import serial
+        try:
+            self._serial = serial.Serial(port, baud_rate, timeout=0, write_timeout=0.05)
+        except (serial.SerialException, ValueError, OSError) as exc:
+            raise TorchError(f'cannot open relay board on {port}: {exc}') from exc
+        self.name = f'relay:{port}'
+
+    def set(self, relay: int, on: bool) -> None:
+        """Switch one relay; TorchError when the write fails."""
+        import serial
+        try:
+            self._serial.write(relay_command(relay, on))
+            self._serial.flush()
+        except (serial.SerialException, OSError) as exc:
+            raise TorchError(f'{self.name}: relay {relay} write failed: {exc}') from exc
+
+    def close(self) -> None:
+        self._serial.close()
+
+
+class SimRelayBackend:
+    """The same relay bytes, decoded in memory: relays[n] and a timed event log."""
+
+    def __init__(self):
+        self.name = 'sim'
+        self.decoder = RelayDecoder()
+        self.relays = {TRIGGER_RELAY: False, GAS_RELAY: False}
+        self.events: list[tuple[float, int, bool]] = []   # (time.monotonic() [s], relay, on)
+
+    def set(self, relay: int, on: bool) -> None:
+        for r, state in self.decoder.feed(relay_command(relay, on)):
+            self.relays[r] = state
+            self.events.append((time.monotonic(), r, state))
+
+    def close(self) -> None:
+        pass
+
+
+def check_set_points(wire_feed_speed: float, voltage: float) -> None:
+    """TorchError naming the value when wire feed speed [m/s] or voltage [V] is out of range."""
+    if not 0.0 < wire_feed_speed <= MAX_WIRE_FEED_SPEED:
+        raise TorchError(f'wire_feed_speed {wire_feed_speed} m/s: expected 0 < v <= '
+                         f'{MAX_WIRE_FEED_SPEED}')
+    if not 0.0 < voltage <= MAX_VOLTAGE:
+        raise TorchError(f'voltage {voltage} V: expected 0 < V <= {MAX_VOLTAGE}')
+
+
+@dataclasses.dataclass(frozen=True)
+class TorchSnapshot:
+    """What the torch is doing, for weld_msgs/TorchState."""
+
+    state: str
+    arc_on: bool
+    gas_on: bool
+    wire_feed_speed: float     # [m/s] 0 unless ARC_ON
+    voltage: float             # [V] 0 unless ARC_ON
+    backend: str
+    fault: str
+    changed_at: float          # [s] time.monotonic() of the last state change
+    arc_off_at: float          # [s] time.monotonic() the trigger relay was last opened (0: never)
+
+
+class Torch:
+    """The torch state machine. Thread-safe: the control loop and an e-stop callback may call it.
+
+    :param backend: RelayBackend or SimRelayBackend
+    :param preflow_time: [s] gas before the arc may strike
+    :param postflow_time: [s] gas after the arc ends
+    """
+
+    def __init__(self, backend, preflow_time: float = 0.3, postflow_time: float = 0.5):
+        if not 0.0 <= preflow_time <= 10.0 or not 0.0 <= postflow_time <= 30.0:
+            raise TorchError(f'preflow_time {preflow_time} s / postflow_time {postflow_time} s: '
+                             'expected 0..10 s and 0..30 s')
+        self.backend = backend
+        self.preflow_time = float(preflow_time)
+        self.postflow_time = float(postflow_time)
+        self._lock = threading.RLock()
+        self.state = IDLE
+        self.fault_reason = ''
+        self._trigger = False
+        self._gas = False
+        self._since = time.monotonic()
+        self._changed = self._since
+        self._arc_off_at = 0.0
+        self._backend_failed = ''
+        self.wire_feed_speed = 0.0
+        self.voltage = 0.0
+        # fail safe from the first byte: both relays open
+        self._switch(TRIGGER_RELAY, False, force=True)
+        self._switch(GAS_RELAY, False, force=True)
+
+    def set_points(self, wire_feed_speed: float, voltage: float) -> None:
+        """Welding set-points of the next weld: wire feed speed [m/s], voltage [V]."""
+        check_set_points(wire_feed_speed, voltage)
+        with self._lock:
+            self.wire_feed_speed = float(wire_feed_speed)
+            self.voltage = float(voltage)
+
+    def _switch(self, relay: int, on: bool, force: bool = False) -> None:
+        current = self._trigger if relay == TRIGGER_RELAY else self._gas
+        if current == on and not force:
+            return
+        try:
+            self.backend.set(relay, on)
+        except TorchError as exc:
+            # the relay state is unknown now: say so loudly and stay in FAULT
+            self._backend_failed = str(exc)
+            self.state, self.fault_reason = FAULT, str(exc)
+            self._changed = time.monotonic()
+        if relay == TRIGGER_RELAY:
+            self._trigger = on
+            if not on:
+                self._arc_off_at = time.monotonic()
+        else:
+            self._gas = on
+
+    def _enter(self, state: str, now: float) -> None:
+        if self._backend_failed:
+            state, self.fault_reason = FAULT, self._backend_failed
+        self.state = state
+        self._since = now
+        self._changed = time.monotonic()
+
+    def update(self, now: float, want_gas: bool, want_arc: bool) -> str:
+        """Advance the state machine at time now [s]; return the state.
+
+        want_gas: shielding gas is wanted (the preflow window and the weld); want_arc: the arc
+        may be lit now. The arc lights only after preflow_time of gas.
+        """
+        with self._lock:
+            if self.state == FAULT:
+                if self._gas and now - self._since >= self.postflow_time:
+                    self._switch(GAS_RELAY, False)
+                return self.state
+            if self.state == IDLE and (want_gas or want_arc):
+                self._switch(GAS_RELAY, True)
+                self._enter(PREFLOW, now)
+            if self.state == PREFLOW:
+                if not (want_gas or want_arc):
+                    self._switch(GAS_RELAY, False)
+                    self._enter(IDLE, now)
+                elif want_arc and now - self._since >= self.preflow_time:
+                    self._switch(TRIGGER_RELAY, True)
+                    self._enter(ARC_ON, now)
+            elif self.state == ARC_ON and not want_arc:
+                self._switch(TRIGGER_RELAY, False)
+                self._enter(POSTFLOW, now)
+            elif self.state == POSTFLOW and now - self._since >= self.postflow_time:
+                self._switch(GAS_RELAY, False)
+                self._enter(IDLE, now)
+            return self.state
+
+    def fault(self, reason: str, now: float | None = None) -> None:
+        """Arc off at once (trigger relay first), enter FAULT; gas closes after postflow."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            if self.state == FAULT and not self._trigger:
+                return                      # already safe: no relay traffic every period
+            self._switch(TRIGGER_RELAY, False, force=True)
+            if self.state != FAULT:
+                self._enter(FAULT, now)
+                self.fault_reason = reason
+            if not self._gas:
+                self._switch(GAS_RELAY, False, force=True)
+
+    def reset(self, now: float | None = None) -> bool:
+        """Leave FAULT for IDLE once the gas has closed; return whether it did."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            if self.state != FAULT:
+                return True
+            if self._gas or self._backend_failed:
+                return False
+            self.fault_reason = ''
+            self._enter(IDLE, now)
+            return True
+
+    def off(self) -> None:
+        """Shutdown: trigger relay open, then gas relay open, now (no postflow)."""
+        with self._lock:
+            self._switch(TRIGGER_RELAY, False, force=True)
+            self._switch(GAS_RELAY, False, force=True)
+            if self.state != FAULT:
+                self._enter(IDLE, time.monotonic())
+
+    def snapshot(self) -> TorchSnapshot:
+        with self._lock:
+            arc = self._trigger
+            return TorchSnapshot(self.state, arc, self._gas,
+                                 self.wire_feed_speed if arc else 0.0,
+                                 self.voltage if arc else 0.0,
+                                 self.backend.name, self.fault_reason, self._changed,
+                                 self._arc_off_at)
+
+    def close(self) -> None:
+        self.off()
+        self.backend.close()
+
+
+def make_backend(kind: str, port: str = ''):
+    """'sim' -> SimRelayBackend(); 'relay' -> RelayBackend(port). TorchError otherwise."""
+    if kind == 'sim':
+        return SimRelayBackend()
+    if kind == 'relay':
+        if not port:
+            raise TorchError("torch_backend 'relay' needs torch_port (e.g. /dev/ttyUSB1)")
+        return RelayBackend(port)
+    raise TorchError(f"torch_backend {kind!r}: expected 'relay' or 'sim'")
