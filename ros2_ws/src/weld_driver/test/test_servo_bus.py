@@ -1,0 +1,117 @@
+"""ServoBus (dynamixel_sdk) against the software bus on a real pty, and the tick mapping."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from weld_driver import control_table as ct
+from weld_driver.servo_bus import JointServo, ServoBus, joint_servos
+
+
+def test_ticks_rad_mapping_uses_offset_and_direction():
+    s = JointServo('j', 1, 1024, -1, 4096, -1.0, 1.0)
+    assert s.to_ticks(0.0) == 1024
+    assert s.to_ticks(math.pi / 2) == 0
+    assert s.to_rad(0) == pytest.approx(math.pi / 2)
+    assert s.to_rad(s.to_ticks(0.7)) == pytest.approx(0.7, abs=s.rad_per_tick)
+    lo, hi = s.tick_limits()              # direction -1 swaps the limits
+    assert lo == s.to_ticks(1.0) and hi == s.to_ticks(-1.0)
+
+
+def test_unit_conversions_round_trip():
+    assert ct.units_to_velocity(ct.velocity_to_units(2.0)) == pytest.approx(2.0, rel=0.02)
+    assert ct.units_to_acceleration(ct.acceleration_to_units(8.0)) == pytest.approx(8.0,
+                                                                                     rel=0.05)
+    assert ct.to_signed(ct.to_unsigned(-5, 4), 4) == -5
+
+
+@pytest.fixture
+def bus(bus_sim, arm):
+    b = ServoBus(joint_servos(arm), bus_sim.port, latency_timer_ms=16.0, retries=2)
+    res = b.open()
+    assert res.ok, res.reason
+    yield b
+    b.close()
+
+
+def test_open_configure_torque_and_move(bus, bus_sim, arm):
+    res = bus.configure(arm.max_velocities, arm.max_accelerations, return_delay_time=0,
+                        bus_watchdog_s=0.5)
+    assert res.ok, res.reason
+    state = bus_sim.control(op='state')['servos']
+    for s, j in zip(bus.servos, arm.joints):
+        st = state[str(j.servo_id)]
+        assert (st['operating_mode'], st['return_delay_time']) == (3, 0)
+        assert (st['min_position_limit'], st['max_position_limit']) == s.tick_limits()
+        assert st['profile_velocity'] == ct.velocity_to_units(j.max_velocity)
+        assert st['torque_enable'] == 0                   # configure leaves torque off
+    first = bus.read_state()
+    assert first.ok and first.attempts == 1
+    assert np.allclose(first.positions, [s.to_rad(2048) for s in bus.servos])
+    assert bus.set_torque(True).ok
+    assert all(s['bus_watchdog'] == 25 for s in bus_sim.control(op='state')['servos'].values())
+    goal = np.array([0.2, 1.3, -1.7])
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        bus.write_goals(goal)
+        r = bus.read_state()
+        if r.ok and np.max(np.abs(r.positions - goal)) < 2e-3:
+            break
+        time.sleep(0.005)
+    assert np.max(np.abs(r.positions - goal)) < 2e-3
+    assert np.all(np.isfinite(r.velocities)) and np.all(np.isfinite(r.currents))
+    assert bus.set_torque(False).ok
+    assert all(s['torque_enable'] == 0 for s in bus_sim.control(op='state')['servos'].values())
+
+
+def test_goals_are_clamped_to_the_joint_limits(bus, arm):
+    ticks = bus.goal_ticks(np.array([10.0, -10.0, 0.0]))
+    assert ticks[0] == bus.servos[0].tick_limits()[1]
+    assert ticks[1] == bus.servos[1].tick_limits()[0]
+
+
+def test_wrong_model_is_refused(bus_sim, arm):
+    b = ServoBus(joint_servos(arm), bus_sim.port, model='XM540-W270')
+    res = b.open()
+    b.close()
+    assert not res.ok and 'model number 1020' in res.reason
+
+
+def test_missing_port_is_an_error_value(arm, tmp_path):
+    res = ServoBus(joint_servos(arm), str(tmp_path / 'nope')).open()
+    assert not res.ok and 'cannot open' in res.reason
+
+
+def test_silent_servo_fails_the_read_after_bounded_retries(bus, bus_sim):
+    assert bus.read_state().ok
+    bus_sim.control(op='fault', id=2, fault='no_reply')
+    r = bus.read_state()
+    assert not r.ok and 2 in r.failed_ids and r.attempts == 3
+    assert 'servo' in r.reason and np.all(np.isnan(r.positions))
+    assert 'servo 2 (shoulder' in bus.diagnose()
+    bus_sim.control(op='fault', id=2, fault='none')
+    assert bus.read_state().ok                        # recovers when it answers again
+
+
+def test_corrupt_replies_count_as_crc_failures(bus, bus_sim):
+    bus_sim.control(op='fault', id=3, fault='bad_crc')
+    r = bus.read_state()
+    assert not r.ok and r.failed_ids == [3] and bus.crc_failures == 3
+    assert 'Incorrect status packet' in r.reason
+
+
+def test_hardware_error_is_read_from_the_alert_bit(bus, bus_sim):
+    bus_sim.control(op='fault', id=1, fault='overload')
+    r = bus.read_state()
+    assert not r.ok and r.hardware_error == {1: ct.HW_OVERLOAD}
+    assert 'servo 1: hardware error overload' in r.reason
+    assert np.all(np.isfinite(r.positions))           # the position is still known
+    assert not bus.set_torque(True).ok
+
+
+def test_naive_baseline_reads_the_same_state(bus):
+    a, b = bus.read_state(), bus.read_state_naive()
+    assert a.ok and b.ok and np.allclose(a.positions, b.positions)
+    assert bus.write_goals_naive(a.positions).ok
