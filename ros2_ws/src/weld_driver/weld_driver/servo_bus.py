@@ -163,7 +163,10 @@ class ServoBus:
             return BusResult(False, f'cannot open {self.port_name}: {exc}')
         self.is_open = True
         for s in self.servos:
-            number, result, error = self.ph.ping(self.port, s.dxl_id)
+            for _ in range(self.retries + 1):          # bounded retry, as for sync reads
+                number, result, error = self.ph.ping(self.port, s.dxl_id)
+                if result == sdk.COMM_SUCCESS:
+                    break
             if result != sdk.COMM_SUCCESS:
                 return BusResult(False, f'servo {s.dxl_id} ({s.name}) does not answer PING on '
                                         f'{self.port_name}: {self.ph.getTxRxResult(result)}')

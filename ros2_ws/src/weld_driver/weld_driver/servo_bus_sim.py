@@ -432,6 +432,25 @@ class PtyBus:
                 pass
 
 
+def raise_priority() -> str:
+    """Real servos answer within microseconds whatever the host does; a simulator process on
+    a busy host may wait tens of ms for a CPU (the driver's dynamixel_sdk spins on the port
+    while it waits, taking one). Round-robin real-time priority 1 lets the simulator answer at
+    once; it sleeps in select() between packets and spins at most ~0.5 ms per reply, and the
+    kernel's real-time throttling bounds it anyway. Falls back to nice -10, then to nothing.
+    Returns what it got."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
+        return 'SCHED_RR 1'
+    except (OSError, AttributeError):
+        pass
+    try:
+        os.nice(-10)
+        return 'nice -10'
+    except OSError:
+        return 'normal'
+
+
 def _int_list(text: str) -> list[int]:
     try:
         return [int(v) for v in text.split(',') if v.strip()]
@@ -456,19 +475,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--start-ticks', type=_int_list, default=None,
                         help='initial present position of each servo [ticks] (default 2048)')
     parser.add_argument('--normal-priority', action='store_true',
-                        help='do not raise the process priority (nice -10, when permitted)')
+                        help='do not raise the process priority (by default real-time '
+                             'round-robin 1, else nice -10, when permitted)')
     args = parser.parse_args(argv)
     if args.start_ticks and len(args.start_ticks) != len(args.ids):
         parser.error(f'--start-ticks has {len(args.start_ticks)} values for {len(args.ids)} ids')
     if args.baud <= 0:
         parser.error(f'--baud {args.baud}: must be positive')
     if not args.normal_priority:
-        # hardware answers within microseconds whatever the host is doing: a higher priority
-        # keeps the scheduler from delaying replies past the driver's timeout on a busy host
-        try:
-            os.nice(-10)
-        except OSError:
-            pass
+        raise_priority()
     bus = BusSim(args.ids, args.model_number, args.start_ticks)
     pty = PtyBus(bus, args.baud, args.link, args.control)
     stop = []
