@@ -65,8 +65,8 @@ class Sim:
 
 
 def open_bus(arm, sim, latency_ms: float, retries: int) -> ServoBus:
-    bus = ServoBus(joint_servos(arm), sim.port, int(PARAMS['baud_rate']), latency_timer_ms=latency_ms,
-                   retries=retries)
+    bus = ServoBus(joint_servos(arm), sim.port, int(PARAMS['baud_rate']),
+                   latency_timer_ms=latency_ms, retries=retries)
     for res in (bus.open(), bus.configure(arm.max_velocities * 1.25, arm.max_accelerations * 4)):
         if not res.ok:
             raise RuntimeError(res.reason)
@@ -86,7 +86,8 @@ def exchange_rate(bus: ServoBus, naive: bool, seconds: float) -> dict:
         if not r.ok:
             raise RuntimeError(r.reason)
     ms = np.array(times) * 1000
-    return {'hz': round(float(len(ms) / ms.sum() * 1000), 1), 'p50_ms': round(float(np.median(ms)), 3),
+    return {'hz': round(float(len(ms) / ms.sum() * 1000), 1),
+            'p50_ms': round(float(np.median(ms)), 3),
             'p99_ms': round(float(np.percentile(ms, 99)), 3)}
 
 

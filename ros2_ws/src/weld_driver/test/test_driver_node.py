@@ -144,7 +144,8 @@ def test_weld_runs_once_with_auto_start_then_needs_start(ros_context, spawn, bus
     assert driver.alive()
 
 
-def test_servo_loss_mid_weld_turns_the_arc_off(ros_context, spawn, bus_sim, welder, arm, plan_arrays):
+def test_servo_loss_mid_weld_turns_the_arc_off(ros_context, spawn, bus_sim, welder, arm,
+                                               plan_arrays):
     w = Watcher(ros_context)
     driver = start_driver(spawn, bus_sim, welder, 'auto_start:=true')
     assert w.wait_exec(ExecutionState.STATE_IDLE), driver.output()
@@ -163,7 +164,8 @@ def test_servo_loss_mid_weld_turns_the_arc_off(ros_context, spawn, bus_sim, weld
     assert driver.alive()
 
 
-def test_sigterm_mid_weld_turns_the_arc_off_first(ros_context, spawn, bus_sim, welder, arm, plan_arrays):
+def test_sigterm_mid_weld_turns_the_arc_off_first(ros_context, spawn, bus_sim, welder, arm,
+                                                  plan_arrays):
     w = Watcher(ros_context)
     driver = start_driver(spawn, bus_sim, welder, 'auto_start:=true')
     assert w.wait_exec(ExecutionState.STATE_IDLE), driver.output()

@@ -120,6 +120,7 @@ class ControlLoop:
         except (OSError, AttributeError):
             pass
         next_t = self.clock()
+        last_error = ''
         while not self._stop.is_set():
             start = self.clock()
             self._starts.append(start)
@@ -129,7 +130,11 @@ class ControlLoop:
                 why = f'control loop error: {exc!r}'
                 self.torch.fault(why)
                 self.executor.abort(why)
-                self.log('error', why + '\n' + traceback.format_exc())
+                if why != last_error:            # once per distinct error, not per period
+                    self.log('error', why + '\n' + traceback.format_exc())
+                last_error = why
+            else:
+                last_error = ''
             self.heartbeat = self.clock()
             next_t += self.period
             delay = next_t - self.clock()

@@ -331,9 +331,7 @@ class Executor:
     def abort(self, reason: str) -> None:
         """A fault found outside step() (bus, watchdog thread): abort at the next step."""
         with self._lock:
-            if self.state in (EXECUTING, WAITING_START) or self._start_requested:
-                self._pending_fault = reason
-            elif not self._pending_fault and self.state not in (ABORTED, ESTOP):
+            if self.state not in (ABORTED, ESTOP) or self._start_requested:
                 self._pending_fault = reason
 
     def _consume_plan(self) -> None:

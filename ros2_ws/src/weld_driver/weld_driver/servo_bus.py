@@ -1,6 +1,7 @@
 """The driver's servo bus: the arm's Dynamixel X-series servos through ROBOTIS dynamixel_sdk.
 
-Radians at the interface, ticks inside: ``ticks = zero_offset_ticks + direction * q / rad_per_tick``
+Radians at the interface, ticks inside:
+``ticks = zero_offset_ticks + direction * q / rad_per_tick``
 with the per-joint values of the arm file (weld_kinematics.arm_model). Every exchange is
 dynamixel_sdk Protocol 2.0 (PortHandler, PacketHandler(2.0), GroupSyncWrite, GroupSyncRead).
 Communication problems are returned as values (BusResult, BusReading), never raised, so the
