@@ -172,3 +172,18 @@ def test_wire_speed_is_emulated(spawn, tmp_path):
     finally:
         port.closePort()
         proc.stop()
+
+
+def test_control_from_the_command_line(bus_sim):
+    import json
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, '-m', 'weld_driver.sim_control', bus_sim.sock,
+                          '{"op": "fault", "id": 2, "fault": "no_reply"}'],
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0 and json.loads(out.stdout)['ok']
+    assert bus_sim.control(op='state')['servos']['2']['fault'] == 'no_reply'
+    bad = subprocess.run([sys.executable, '-m', 'weld_driver.sim_control', bus_sim.sock,
+                          '{"op": "fault", "id": 9, "fault": "none"}'],
+                         capture_output=True, text=True, timeout=30)
+    assert bad.returncode == 1 and 'no servo with id 9' in bad.stdout

@@ -102,3 +102,28 @@ def open_pty(link: str | None) -> tuple[int, int, str]:
             path.unlink()
         path.symlink_to(name)
     return master, slave, name
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Send one request from the command line and print the reply (exit 1 unless ok)."""
+    import argparse
+    import sys
+    parser = argparse.ArgumentParser(
+        prog='python -m weld_driver.sim_control',
+        description='Send one JSON request to servo_bus_sim or welder_sim and print the reply, '
+                    'e.g. \'{"op": "fault", "id": 2, "fault": "no_reply"}\'.')
+    parser.add_argument('socket', help='the simulator\'s --control socket')
+    parser.add_argument('request', help='one JSON object')
+    args = parser.parse_args(argv)
+    try:
+        req = json.loads(args.request)
+    except ValueError as exc:
+        parser.error(f'request {args.request!r} is not JSON: {exc}')
+    reply = request(args.socket, **req)
+    print(json.dumps(reply))
+    return 0 if reply.get('ok') else 1
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())
