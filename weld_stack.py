@@ -87,7 +87,9 @@ def build_graph(args: argparse.Namespace, run_dir: pathlib.Path) -> list[tuple[N
         graph.append((NodeSpec('welder_sim', 'weld_driver', 'welder_sim',
                                ['--link', torch_port, '--control', str(run_dir / 'welder.sock')]),
                       {}))
-    driver = {'port': servo_port, 'torch_port': torch_port,
+    # The simulated welder sits behind the same relay-board protocol as the real torch, so the
+    # driver runs the hardware code path in simulation too; only the port names differ.
+    driver = {'port': servo_port, 'torch_backend': 'relay', 'torch_port': torch_port,
               'auto_start': 'false'}
     graph.append((NodeSpec('weld_driver', 'weld_driver', 'weld_driver', [],
                            ros_node='weld_driver'), driver))
