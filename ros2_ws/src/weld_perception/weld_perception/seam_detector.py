@@ -261,7 +261,7 @@ class DetectorConfig:
     bridge_frac: float = 0.12         # [1] longest bridged stretch (tack welds), of short side
     straight_tol_px: float = 1.2      # [px] a seam whose stations stay this close is straight
     min_valid_frac: float = 0.5       # [1] stations that must show the gap along the joint
-    max_candidates: int = 4           # [1] candidate joints checked at full resolution
+    max_candidates: int = 3           # [1] candidate joints checked at full resolution
     seed_length_frac: float = 0.4     # [1] shortest coarse candidate, of the minimum length
     track_search_px: float = 4.0      # [px] search window across a known seam when tracking
     min_track_frac: float = 0.6       # [1] profiles that must still show the gap to track
@@ -392,47 +392,45 @@ class SeamDetector:
         cfg = self.config
         strength = self.line_strength(small, scale)
         binary = (strength > cfg.coarse_contrast).astype(np.uint8)
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+        count, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+            binary, 8, cv2.CV_32S, cv2.CCL_GRANA)
         if count <= 1:
             return []
-        # Second moments of every component at once (no Python loop over components).
-        vs, us = np.nonzero(labels)
-        labs = labels[vs, us]
-        w = np.bincount(labs, minlength=count).astype(float)
-        w[0] = 1.0
-        su = np.bincount(labs, us, count) / w
-        sv = np.bincount(labs, vs, count) / w
-        cuu = np.bincount(labs, us.astype(float) ** 2, count) / w - su ** 2
-        cvv = np.bincount(labs, vs.astype(float) ** 2, count) / w - sv ** 2
-        cuv = np.bincount(labs, us.astype(float) * vs, count) / w - su * sv
-        tr, det = cuu + cvv, cuu * cvv - cuv ** 2
-        disc = np.sqrt(np.maximum(tr ** 2 / 4 - det, 0))
-        l1, l2 = tr / 2 + disc, np.maximum(tr / 2 - disc, 0)
-        extent = np.sqrt(12 * l1) + 1.0                   # a uniform bar of this length
-        width = w / extent
-        contrast = np.bincount(labs, strength[vs, us], count) / w
+        # Pre-select by bounding box (no per-pixel work): long enough, and not a blob.
+        bw = stats[1:, cv2.CC_STAT_WIDTH].astype(float)
+        bh = stats[1:, cv2.CC_STAT_HEIGHT].astype(float)
+        area = stats[1:, cv2.CC_STAT_AREA].astype(float)
+        span = np.hypot(bw, bh)
         max_width = cfg.max_gap_px / scale + 3.0
-        keep = np.nonzero((extent >= 6.0) & (width <= max_width) & (extent >= 3.0 * width))[0]
-        keep = keep[keep > 0]
-        if len(keep) == 0:
-            return []
-        keep = keep[np.argsort(-(extent[keep] * contrast[keep]))][:16]
-        order = np.argsort(labs, kind='stable')
-        sorted_labs = labs[order]
+        ok = (span >= 6.0) & (area <= span * max_width * 1.5)
+        cand = np.nonzero(ok)[0]
+        cand = cand[np.argsort(-span[cand])][:14] + 1
         segments = []
-        for lab in keep:
-            lo, hi = np.searchsorted(sorted_labs, [lab, lab + 1])
-            idx = order[lo:hi]
-            pts = np.column_stack([us[idx], vs[idx]]).astype(float)
-            theta = 0.5 * math.atan2(2 * cuv[lab], cuu[lab] - cvv[lab])
+        for lab in cand:
+            x0, y0 = stats[lab, cv2.CC_STAT_LEFT], stats[lab, cv2.CC_STAT_TOP]
+            x1, y1 = x0 + stats[lab, cv2.CC_STAT_WIDTH], y0 + stats[lab, cv2.CC_STAT_HEIGHT]
+            vs, us = np.nonzero(labels[y0:y1, x0:x1] == lab)
+            pts = np.column_stack([us + x0, vs + y0]).astype(float)
+            centre = pts.mean(axis=0)
+            d = pts - centre
+            cuu, cvv, cuv = float(d[:, 0] @ d[:, 0]), float(d[:, 1] @ d[:, 1]), \
+                float(d[:, 0] @ d[:, 1])
+            n_pts = float(len(pts))
+            theta = 0.5 * math.atan2(2 * cuv, cuu - cvv)
             direction = np.array([math.cos(theta), math.sin(theta)])
-            centre = np.array([su[lab], sv[lab]])
+            l1 = 0.5 * (cuu + cvv + math.hypot(cuu - cvv, 2 * cuv)) / n_pts
+            extent = math.sqrt(12 * l1) + 1.0                # a uniform bar this long
+            width = len(pts) / extent
+            if extent < 6.0 or width > max_width or extent < 3.0 * width:
+                continue
             proj = (pts - centre) @ direction
             mid = centre + 0.5 * (proj.max() + proj.min()) * direction
+            contrast = float(strength[vs + y0, us + x0].mean())
             segments.append(_Segment(points=pts, centre=mid, direction=direction,
                                      extent=float(proj.max() - proj.min()) + 1.0,
-                                     width=float(width[lab]), contrast=float(contrast[lab])))
-        return segments
+                                     width=float(width), contrast=contrast))
+        segments.sort(key=lambda seg: -seg.extent * seg.contrast)
+        return segments[:16]
 
     def _chains(self, segments: list[_Segment], bridge: float) -> list[list[_Segment]]:
         """Candidate joints: segments chained end to end across short breaks (tack welds).
@@ -504,6 +502,15 @@ class SeamDetector:
             return no_seam(f'gap seen at only {frac:.0%} of the stations along the candidate',
                            self.name)
         keep = sel[valid[sel]]
+        # The joint keeps its width and has plate on both sides all along: stations that
+        # differ from the run's median (a plate edge running on past the joint with the table
+        # beside it, a shadow) are not the joint.
+        w_med = float(np.median(gap[keep]))
+        s_med = np.median(sides[keep], axis=0)
+        same = (np.abs(gap[keep] - w_med) <= max(2.0, 0.4 * w_med)) & \
+            np.all(sides[keep] >= 0.6 * s_med[None, :], axis=1)
+        if same.sum() >= 3:
+            keep = keep[same]
         pts, gaps, cons = centres[keep], gap[keep], contrast[keep]
         # Orient each side level along the candidate's own station order.
         side_levels = sides[keep]
@@ -512,8 +519,10 @@ class SeamDetector:
         n_checked = len(sel)
         for forward in (False, True):
             ref = side_levels[-8:] if forward else side_levels[:8]
+            ref_gap = float(np.median(gaps[-8:] if forward else gaps[:8]))
             ext = _extend(measure, pts if forward else pts[::-1], step, max_break, image.shape,
-                          np.median(ref, axis=0) if forward else np.median(ref, axis=0)[::-1])
+                          np.median(ref, axis=0) if forward else np.median(ref, axis=0)[::-1],
+                          ref_gap)
             e_pts, e_gap, e_con, checked = ext
             n_checked += checked
             if len(e_pts):
@@ -667,14 +676,18 @@ class _ProfileMeasure:
         return vals.mean(axis=1)
 
 
+_CHUNK = 16        # stations measured per step when following the joint
+
+
 def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: int,
-            shape: tuple, ref_sides: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                           int]:
+            shape: tuple, ref_sides: np.ndarray, ref_gap: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Follow the joint beyond pts[-1] in chunks, re-aiming along the last stations.
 
     A station counts only when both sides still look like the plates beside the last confirmed
     stations (at least 60 % of their grey level, a running reference, so slow changes of light
-    pass): past a plate's end, the table edge, a shadow or a hole is not the joint.
+    pass), and the gap keeps its width (within 40 % or 2 px): past a plate's end, the table
+    edge, a shadow or a hole is not the joint.
 
     :return: new centres (M, 2), their gaps and contrasts, and how many stations were checked
     """
@@ -682,6 +695,7 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
     out_pts, out_gap, out_con = [], [], []
     track = list(pts[-8:])
     recent_sides = [np.asarray(ref_sides, float)] * 4
+    recent_gaps = [float(ref_gap)] * 4
     misses, checked = 0, 0
     while misses <= max_break:
         recent = np.array(track[-8:])
@@ -691,7 +705,7 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
             break
         d = d / max(float(np.hypot(*d)), 1e-9)
         start = recent[-1]
-        k = np.arange(1, 17)[:, None]
+        k = np.arange(1, _CHUNK + 1)[:, None]
         stations = start + k * step * d
         inside = ((stations[:, 0] >= 0) & (stations[:, 0] <= w - 1) & (stations[:, 1] >= 0)
                   & (stations[:, 1] <= h - 1))
@@ -703,10 +717,13 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
         checked += len(stations)
         progressed = False
         ref = np.median(recent_sides[-8:], axis=0)
+        w_ref = float(np.median(recent_gaps[-8:]))
         for i in range(len(stations)):
+            same_gap = abs(g[i] - w_ref) <= max(2.0, 0.4 * w_ref)
             if ok[i] and np.hypot(*(c[i] - stations[i])) < 0.75 * step and \
-                    np.all(sides[i] >= 0.6 * ref):
+                    np.all(sides[i] >= 0.6 * ref) and same_gap:
                 recent_sides.append(sides[i])
+                recent_gaps.append(g[i])
                 out_pts.append(c[i])
                 out_gap.append(g[i])
                 out_con.append(con[i])
@@ -720,7 +737,7 @@ def _extend(measure: _ProfileMeasure, pts: np.ndarray, step: float, max_break: i
         if not progressed:
             # no valid station in this chunk: keep aiming straight from the last known point
             track.append(stations[-1] if len(stations) else start)
-            if len(stations) < 16:
+            if len(stations) < _CHUNK:
                 break
     # the misses at the end were not part of the joint; nothing to undo since only valid
     # centres were kept. Pin the end to a pixel: probe 1 px steps past the last centre.
