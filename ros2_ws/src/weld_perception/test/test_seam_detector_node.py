@@ -6,8 +6,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from weld_msgs.msg import SeamPath
-from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_PATH,
-                           qos_for)
+from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_IMAGE,
+                           SEAM_PATH, qos_for)
 
 from weld_perception.camera_model import load_camera_model
 from weld_perception.camera_node import camera_info_msg
@@ -30,7 +30,8 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     img_pub = node.create_publisher(Image, IMAGE_RAW, qos_for(IMAGE_RAW))
     comp_pub = node.create_publisher(CompressedImage, IMAGE_COMPRESSED,
                                      qos_for(IMAGE_COMPRESSED))
-    seams, diags = [], []
+    seams, diags, annotated = [], [], []
+    node.create_subscription(Image, SEAM_IMAGE, annotated.append, qos_for(SEAM_IMAGE))
     node.create_subscription(SeamPath, SEAM_PATH, seams.append, qos_for(SEAM_PATH))
     node.create_subscription(DiagnosticArray, DIAGNOSTICS, diags.append, qos_for(DIAGNOSTICS))
     rgb = np.ascontiguousarray(frame.image[:, :, ::-1])
@@ -100,6 +101,10 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     assert ros_context.spin_until(
         lambda: any(kv.key == 'calibration' and kv.value == 'camera_info topic'
                     for d in diags[-3:] for st in d.status for kv in st.values), 5.0)
+    # the annotated image (half size by default), stamped like its source frame
+    assert ros_context.spin_until(lambda: bool(annotated), 5.0)
+    assert (annotated[-1].width, annotated[-1].height) == (640, 512)
+    assert annotated[-1].encoding == 'bgr8'
     log = proc.output()
     assert 'yuv422' in log and 'truncated image' in log
     assert log.count('yuv422') == 1
