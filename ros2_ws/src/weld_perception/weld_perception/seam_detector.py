@@ -10,7 +10,7 @@ False and ``reason`` says why):
   and morphology, Canny, the 3 x 3 convolution line filters (horizontal, vertical, +-45 deg) that
   pick the seam's orientation and suppress other edges, Hough lines; the seam is the centreline
   between the two strongest parallel lines (the plate edges).
-- ``SeamDetector``: the improved detector. A coarse search on a reduced image (illumination
+- ``SeamDetector.detect``: the improved detector. A coarse search on a reduced image (illumination
   normalised black top-hat, elongated connected structures chained across tack welds into one
   joint, orientation free, curved allowed), then a refinement at full resolution only across the
   seam: at stations along it, a profile perpendicular to the joint is sampled and the two plate
@@ -18,6 +18,8 @@ False and ``reason`` says why):
   centreline is their midpoint, the gap their distance. Stations where the gap is bridged (tack
   welds) or absent (past the plate ends) are rejected; the joint's start and end are where valid
   stations stop, not the image border.
+- ``SeamDetector.track``: for a still scene, re-measures a known seam along itself only (no
+  coarse search), falling back to ``detect`` when the seam is no longer confirmed.
 
 Pixel coordinates: ``u`` right, ``v`` down, origin at the centre of the top-left pixel [px].
 """
@@ -869,9 +871,8 @@ def _chain_centreline(chain: list[_Segment], step: float) -> np.ndarray:
     """An ordered coarse centreline (N, 2) through a chain of segments."""
     pts = np.vstack([s.points for s in chain])
     centre = pts.mean(axis=0)
-    if len(chain) == 1 or True:
-        _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
-        direction = vt[0]
+    _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+    direction = vt[0]                                   # the chain's principal direction
     normal = np.array([-direction[1], direction[0]])
     t = (pts - centre) @ direction
     s = (pts - centre) @ normal
@@ -994,7 +995,6 @@ def _measure_profiles(prof: np.ndarray, half: int, min_contrast: float, search: 
     lo_side = _side_level(p, il - 3, rows, towards=-1)
     hi_side = _side_level(p, ir + 4, rows, towards=1)
     gap_level = p[rows, dip]
-    plate = np.minimum(lo_side, hi_side)
     dl, dr = lo_side - gap_level, hi_side - gap_level
     contrast = np.minimum(dl / np.maximum(lo_side, 12.0), dr / np.maximum(hi_side, 12.0))
     # Both edges must be sharp steps (plate edges), not a soft shadow or a shading ramp.
