@@ -169,3 +169,25 @@ def test_a_large_photo_is_worked_at_camera_scale_and_answered_in_its_pixels(fram
     ends = result.polyline_px[[0, -1]]
     assert min(np.abs(ends - truth[[0, -1]]).max(), np.abs(ends - truth[[-1, 0]]).max()) < 12
     assert result.gap_px == pytest.approx(frame.gap_px * 3, rel=0.15)
+
+
+@pytest.mark.parametrize('name', ['horizontal', 'vertical', 'oblique', 't_joint'])
+def test_photo_like_variants_border_to_border_steep_gamma_and_light_ramp(frames, name):
+    """A close crop (the joint runs from border to border, no table), a steep camera gamma
+    that darkens and hardens the texture, and a 4:1 light ramp across the picture."""
+    frame = frames(name)
+    centre = frame.seam_px[len(frame.seam_px) // 2].astype(int)
+    v0, u0 = max(0, centre[1] - 200), max(0, centre[0] - 250)
+    crop = frame.image[v0:centre[1] + 200, u0:centre[0] + 250]
+    gamma = np.clip((crop / 255.0) ** 1.8 * 120, 0, 255).astype(np.uint8)
+    ramp = np.clip(crop * np.linspace(0.4, 1.6, crop.shape[1])[None, :, None], 0,
+                   255).astype(np.uint8)
+    truth = frame.seam_px - [u0, v0]
+    for variant in (crop, gamma, ramp):
+        result = SeamDetector().detect(variant)
+        assert result.found, result.reason
+        # every detected point lies on the true centreline (in crop pixels)
+        from weld_perception.seam_metrics import _nearest_on_polyline
+        dist, _ = _nearest_on_polyline(result.polyline_px, truth)
+        assert dist.max() < 1.5
+        assert result.length_px > 0.8 * min(crop.shape[:2])

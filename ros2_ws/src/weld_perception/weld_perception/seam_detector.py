@@ -345,11 +345,16 @@ class SeamDetector:
                 reasons.append('candidate not confirmed at full resolution: no profile shows '
                                'two plate edges with a gap between')
         screened.sort(key=lambda c: -c[0])
+        best = None
         for _, coarse_full in screened[:2]:
             result = self._refine(image, coarse_full, scale, min_len, short_side)
-            if result.found:
-                return result
-            reasons.insert(0, result.reason)
+            if not result.found:
+                reasons.insert(0, result.reason)
+            elif best is None or result.length_px * result.confidence > \
+                    best.length_px * best.confidence:
+                best = result
+        if best is not None:
+            return best
         return no_seam(reasons[0] if reasons else 'no candidate joint', self.name)
 
     def _screen(self, image: np.ndarray, coarse: np.ndarray, scale: int) -> float:
@@ -393,7 +398,10 @@ class SeamDetector:
         """Elongated connected structures of the thresholded line strength (coarse px)."""
         cfg = self.config
         strength = self.line_strength(small, scale)
-        binary = (strength > cfg.coarse_contrast).astype(np.uint8)
+        # Where texture is contrasty too (hard light, a steep camera gamma), the threshold
+        # rises with the strongest structures so that the joint does not merge with it.
+        top = float(np.percentile(strength[::2, ::2], 99.8))
+        binary = (strength > max(cfg.coarse_contrast, 0.5 * top)).astype(np.uint8)
         count, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
             binary, 8, cv2.CV_32S, cv2.CCL_GRANA)
         if count <= 1:
