@@ -102,7 +102,13 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
         lambda: any(kv.key == 'calibration' and kv.value == 'camera_info topic'
                     for d in diags[-3:] for st in d.status for kv in st.values), 5.0)
     # the annotated image (half size by default), stamped like its source frame
-    assert ros_context.spin_until(lambda: bool(annotated), 5.0)
+    # (best effort, 1 MB: under load a frame can be lost, so offer a few)
+    for sec in range(200, 230):
+        if annotated:
+            break
+        publish(sec)
+        ros_context.spin_until(lambda: bool(annotated), 1.0)
+    assert annotated, proc.output()
     assert (annotated[-1].width, annotated[-1].height) == (640, 512)
     assert annotated[-1].encoding == 'bgr8'
     log = proc.output()
