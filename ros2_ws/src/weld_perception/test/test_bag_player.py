@@ -205,6 +205,10 @@ def test_bad_paths_and_help():
     run = subprocess.run([sys.executable, exe, text, '--remap', 'x'], capture_output=True,
                          text=True, timeout=60)
     assert run.returncode == 2 and "remap 'x'" in run.stderr
+    bag = BAGS / 'horizontal.mcap'
+    run = subprocess.run([sys.executable, exe, bag, '--rate', '5000'], capture_output=True,
+                         text=True, timeout=60)
+    assert run.returncode == 2 and 'rate out of range' in run.stderr
 
 
 def test_start_offset_skips_the_beginning(ros_context, tmp_path):
