@@ -32,7 +32,6 @@ import os
 import pathlib
 import struct
 import time
-import zlib
 from typing import Any, Callable, Iterable, Iterator
 
 import yaml
@@ -809,11 +808,7 @@ class BagReader:
             chunk = Chunk.read(stream)
             if chunk.compression not in ('', 'zstd', 'lz4'):
                 raise BagError(f'unknown chunk compression {chunk.compression!r}')
-            records = breakup_chunk(chunk, validate_crc=True)
-            if chunk.compression == '' and chunk.uncompressed_crc and \
-                    zlib.crc32(chunk.data) != chunk.uncompressed_crc:
-                raise BagError('chunk CRC mismatch')
-            return records
+            return breakup_chunk(chunk, validate_crc=True)     # CRC checked when not 0
         if opcode == Opcode.MESSAGE:
             return [Message.read(stream, len(payload))]
         if opcode == Opcode.SCHEMA:
@@ -901,3 +896,22 @@ def restamp_cdr(data: bytes, stamp_ns: int) -> bytes:
     little = data[1] & 1 == 1
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
     return data[:4] + _STAMP[little].pack(sec, nanosec) + data[12:]
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(our options, ROS arguments) of a command line: everything between --ros-args and a
+    lone -- (or the end) is ROS's. Unlike rclpy's remove_ros_args this keeps our own
+    'FROM:=TO' remap options, which rcl would take for its deprecated remap syntax."""
+    ours, ros = [], []
+    inside = False
+    for arg in argv:
+        if arg == '--ros-args':
+            inside = True
+            ros.append(arg)
+        elif inside and arg == '--':
+            inside = False
+        elif inside:
+            ros.append(arg)
+        else:
+            ours.append(arg)
+    return ours, ros
