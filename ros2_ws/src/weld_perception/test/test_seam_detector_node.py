@@ -114,3 +114,32 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     log = proc.output()
     assert 'yuv422' in log and 'truncated image' in log
     assert log.count('yuv422') == 1
+
+
+def test_recorded_bag_played_into_the_node_gives_the_ground_truth_seam(spawn, ros_context):
+    """bag_player (bags issue) -> seam_detector, over DDS: the seam path of the recorded
+    t_joint scene matches the bag's own /ground_truth/seam."""
+    import pathlib
+    from weld_msgs.qos import GROUND_TRUTH_SEAM
+    bag = pathlib.Path(__file__).resolve().parents[4] / 'bags' / 't_joint.mcap'
+    if not bag.exists():
+        pytest.skip(f'{bag} not present')
+    seams, truth = [], []
+    node = ros_context.node
+    node.create_subscription(SeamPath, SEAM_PATH, seams.append, qos_for(SEAM_PATH))
+    node.create_subscription(SeamPath, GROUND_TRUTH_SEAM, truth.append,
+                             qos_for(GROUND_TRUTH_SEAM))
+    detector = spawn('node:weld_perception/seam_detector')
+    player = spawn('node:weld_perception/bag_player', str(bag), '--loop', '--delay', '1.0')
+    ok = ros_context.spin_until(lambda: bool(truth) and sum(s.found for s in seams) >= 3, 60.0)
+    assert ok, detector.output() + player.output()
+    got = [s for s in seams if s.found][-1]
+    gt = truth[-1]
+    assert got.joint_type == gt.joint_type == SeamPath.JOINT_T
+    assert got.orientation == gt.orientation
+    ends = np.array([[p.x, p.y] for p in (got.points[0], got.points[-1])])
+    true_ends = np.array([[p.x, p.y] for p in (gt.points[0], gt.points[-1])])
+    err = min(np.abs(ends - true_ends).max(), np.abs(ends - true_ends[::-1]).max())
+    assert err < 2e-3
+    assert got.gap_width == pytest.approx(gt.gap_width, abs=0.3e-3)
+    assert got.stability < 0.1e-3 and got.frames_used >= 2
