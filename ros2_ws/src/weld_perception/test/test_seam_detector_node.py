@@ -6,8 +6,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from weld_msgs.msg import SeamPath
-from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_PATH,
-                           qos_for)
+from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_IMAGE,
+                           SEAM_PATH, qos_for)
 
 from weld_perception.camera_model import load_camera_model
 from weld_perception.camera_node import camera_info_msg
@@ -30,7 +30,8 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     img_pub = node.create_publisher(Image, IMAGE_RAW, qos_for(IMAGE_RAW))
     comp_pub = node.create_publisher(CompressedImage, IMAGE_COMPRESSED,
                                      qos_for(IMAGE_COMPRESSED))
-    seams, diags = [], []
+    seams, diags, annotated = [], [], []
+    node.create_subscription(Image, SEAM_IMAGE, annotated.append, qos_for(SEAM_IMAGE))
     node.create_subscription(SeamPath, SEAM_PATH, seams.append, qos_for(SEAM_PATH))
     node.create_subscription(DiagnosticArray, DIAGNOSTICS, diags.append, qos_for(DIAGNOSTICS))
     rgb = np.ascontiguousarray(frame.image[:, :, ::-1])
@@ -100,6 +101,45 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     assert ros_context.spin_until(
         lambda: any(kv.key == 'calibration' and kv.value == 'camera_info topic'
                     for d in diags[-3:] for st in d.status for kv in st.values), 5.0)
+    # the annotated image (half size by default), stamped like its source frame
+    # (best effort, 1 MB: under load a frame can be lost, so offer a few)
+    for sec in range(200, 230):
+        if annotated:
+            break
+        publish(sec)
+        ros_context.spin_until(lambda: bool(annotated), 1.0)
+    assert annotated, proc.output()
+    assert (annotated[-1].width, annotated[-1].height) == (640, 512)
+    assert annotated[-1].encoding == 'bgr8'
     log = proc.output()
     assert 'yuv422' in log and 'truncated image' in log
     assert log.count('yuv422') == 1
+
+
+def test_recorded_bag_played_into_the_node_gives_the_ground_truth_seam(spawn, ros_context):
+    """bag_player (bags issue) -> seam_detector, over DDS: the seam path of the recorded
+    t_joint scene matches the bag's own /ground_truth/seam."""
+    import pathlib
+    from weld_msgs.qos import GROUND_TRUTH_SEAM
+    bag = pathlib.Path(__file__).resolve().parents[4] / 'bags' / 't_joint.mcap'
+    if not bag.exists():
+        pytest.skip(f'{bag} not present')
+    seams, truth = [], []
+    node = ros_context.node
+    node.create_subscription(SeamPath, SEAM_PATH, seams.append, qos_for(SEAM_PATH))
+    node.create_subscription(SeamPath, GROUND_TRUTH_SEAM, truth.append,
+                             qos_for(GROUND_TRUTH_SEAM))
+    detector = spawn('node:weld_perception/seam_detector')
+    player = spawn('node:weld_perception/bag_player', str(bag), '--loop', '--delay', '1.0')
+    ok = ros_context.spin_until(lambda: bool(truth) and sum(s.found for s in seams) >= 3, 60.0)
+    assert ok, detector.output() + player.output()
+    got = [s for s in seams if s.found][-1]
+    gt = truth[-1]
+    assert got.joint_type == gt.joint_type == SeamPath.JOINT_T
+    assert got.orientation == gt.orientation
+    ends = np.array([[p.x, p.y] for p in (got.points[0], got.points[-1])])
+    true_ends = np.array([[p.x, p.y] for p in (gt.points[0], gt.points[-1])])
+    err = min(np.abs(ends - true_ends).max(), np.abs(ends - true_ends[::-1]).max())
+    assert err < 2e-3
+    assert got.gap_width == pytest.approx(gt.gap_width, abs=0.3e-3)
+    assert got.stability < 0.1e-3 and got.frames_used >= 2
