@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
@@ -15,8 +16,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectoryPoint
 from weld_kinematics.kinematics import forward_position
 from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
-from weld_msgs.qos import (ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE, TCP_POSE,
-                           TORCH_STATE, TRAJECTORY, qos_for)
+from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
+                           TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)
 
 pytestmark = pytest.mark.e2e
 
@@ -47,7 +48,10 @@ class Watcher:
         self.torch: list[TorchState] = []
         self.joints: list[JointState] = []
         self.poses: list[PoseStamped] = []
+        self.diagnostics: list[DiagnosticArray] = []
         node = ctx.node
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS, self.diagnostics.append,
+                                 qos_for(DIAGNOSTICS))
         node.create_subscription(ExecutionState, EXECUTION_STATE, self.exec.append,
                                  qos_for(EXECUTION_STATE))
         node.create_subscription(TorchState, TORCH_STATE, self.torch.append, qos_for(TORCH_STATE))
@@ -118,6 +122,11 @@ def test_weld_runs_once_with_auto_start_then_needs_start(ros_context, spawn, bus
     t, q, *_ = plan_arrays(arm)
     assert np.max(np.abs(final - q[-1])) < 0.01
     assert w.poses[-1].header.frame_id == 'base_link'
+    assert ros_context.spin_until(lambda: bool(w.diagnostics), 5.0)
+    names = {st.name: st for st in w.diagnostics[-1].status}
+    bus_status = names['weld_driver: servo bus']
+    assert bus_status.level == bus_status.OK
+    assert {kv.key for kv in bus_status.values} >= {'loop_hz', 'jitter_p99_ms', 'crc_failures'}
     p = w.poses[-1].pose.position
     assert np.allclose([p.x, p.y, p.z], forward_position(arm, np.array(
         w.joints[-1].position)), atol=2e-3)

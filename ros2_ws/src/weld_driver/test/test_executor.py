@@ -284,6 +284,19 @@ def test_servo_faults_turn_the_arc_off_then_hold(rig, make_plan, fault, dxl_id, 
     assert a['3']['goal_position'] == b['3']['goal_position'] and b['3']['torque_enable'] == 1
 
 
+def test_without_hold_on_fault_torque_goes_off_after_the_arc(bus_sim, arm, make_plan):
+    rig = Rig(bus_sim, arm, hold_on_fault=False)
+    try:
+        rig.weld_until_arc(make_plan)
+        t_fault = bus_sim.control(op='fault', id=3, fault='no_reply')['t']
+        rig.arc_off_after(t_fault)
+        assert rig.wait(lambda: not rig.loop.torque_on)
+        servos = bus_sim.control(op='state')['servos']
+        assert servos['1']['torque_enable'] == 0 and servos['2']['torque_enable'] == 0
+    finally:
+        rig.close()
+
+
 def test_estop_from_another_thread_is_arc_off_at_once(rig, make_plan):
     rig.weld_until_arc(make_plan)
     t0 = time.monotonic()
