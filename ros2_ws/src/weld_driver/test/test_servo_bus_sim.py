@@ -187,3 +187,20 @@ def test_control_from_the_command_line(bus_sim):
                           '{"op": "fault", "id": 9, "fault": "none"}'],
                          capture_output=True, text=True, timeout=30)
     assert bad.returncode == 1 and 'no servo with id 9' in bad.stdout
+
+
+def test_at_home_starts_the_servos_at_the_arm_home(spawn, tmp_path, arm):
+    from weld_driver.servo_bus import ServoBus, joint_servos
+    link = tmp_path / 'home'
+    proc = spawn('node:weld_driver/servo_bus_sim', '--link', link, '--at-home', name='home')
+    deadline = time.monotonic() + 20
+    while not link.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    bus = ServoBus(joint_servos(arm), str(link), latency_timer_ms=16.0, retries=2)
+    try:
+        assert bus.open().ok
+        r = bus.read_state()
+        assert r.ok and abs(r.positions - arm.home_position).max() < 2 * arm.rad_per_tick
+    finally:
+        bus.close()
+        proc.stop()

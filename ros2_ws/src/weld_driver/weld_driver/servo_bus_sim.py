@@ -474,12 +474,24 @@ def main(argv: list[str] | None = None) -> int:
                         help='model number answered to PING (default 1020, XM430-W350)')
     parser.add_argument('--start-ticks', type=_int_list, default=None,
                         help='initial present position of each servo [ticks] (default 2048)')
+    parser.add_argument('--at-home', action='store_true',
+                        help="start each servo at the arm's home_position (weld_kinematics arm "
+                             'file: ids, zero offsets and directions)')
     parser.add_argument('--normal-priority', action='store_true',
                         help='do not raise the process priority (by default real-time '
                              'round-robin 1, else nice -10, when permitted)')
     args = parser.parse_args(argv)
     if args.start_ticks and len(args.start_ticks) != len(args.ids):
         parser.error(f'--start-ticks has {len(args.start_ticks)} values for {len(args.ids)} ids')
+    if args.at_home:
+        from weld_kinematics.arm_model import load_arm
+        from weld_driver.servo_bus import joint_servos
+        arm = load_arm()
+        by_id = {s.dxl_id: s.to_ticks(q) for s, q in zip(joint_servos(arm), arm.home_position)}
+        missing = [i for i in args.ids if i not in by_id]
+        if missing:
+            parser.error(f'--at-home: ids {missing} are not servos of the arm file {arm.source}')
+        args.start_ticks = [by_id[i] for i in args.ids]
     if args.baud <= 0:
         parser.error(f'--baud {args.baud}: must be positive')
     if not args.normal_priority:
