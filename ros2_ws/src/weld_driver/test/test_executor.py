@@ -297,6 +297,17 @@ def test_without_hold_on_fault_torque_goes_off_after_the_arc(bus_sim, arm, make_
         rig.close()
 
 
+def test_a_torch_fault_mid_weld_aborts_the_plan(rig, make_plan):
+    rig.weld_until_arc(make_plan)
+
+    def unplugged(relay, on):
+        raise tc.TorchError('relay board unplugged')
+    rig.backend.set = unplugged
+    rig.torch.update(time.monotonic(), True, False)      # the next switch fails
+    assert rig.wait(lambda: rig.executor.state == ex.ABORTED)
+    assert 'torch fault' in rig.executor.reason and 'unplugged' in rig.executor.reason
+
+
 def test_estop_from_another_thread_is_arc_off_at_once(rig, make_plan):
     rig.weld_until_arc(make_plan)
     t0 = time.monotonic()

@@ -156,7 +156,10 @@ class ControlLoop:
         else:
             if cmd.state not in (ex.ABORTED, ex.ESTOP):
                 self.torch.reset()
-            self.torch.update(now, cmd.want_gas, cmd.want_arc)
+            if self.torch.update(now, cmd.want_gas, cmd.want_arc) == FAULT \
+                    and cmd.state == ex.EXECUTING:
+                # the relay board failed: the arc is off (or unknown); do not go on welding air
+                self.executor.abort(f'torch fault: {self.torch.snapshot().fault}')
         if cmd.fault and not self._last_fault:
             self.log('error', f'fault: {cmd.fault}; arc off, '
                               f'{"holding position" if cmd.torque is None else "torque off"}')
