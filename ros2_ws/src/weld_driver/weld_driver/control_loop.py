@@ -176,8 +176,9 @@ class ControlLoop:
             self.torque_on = False
         if cmd.goal is not None and self.torque_on:
             self.bus.write_goals(cmd.goal)
-        if self.executor.plan is not None:
-            self._plan_stamp = self.executor.plan.stamp
+        plan = self.executor.plan          # read once: a callback may clear it meanwhile
+        if plan is not None:
+            self._plan_stamp = plan.stamp
         self._publish(now, reading, cmd)
         return cmd
 
