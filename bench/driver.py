@@ -146,9 +146,8 @@ def loop_timing(arm, sim, seconds: float) -> dict:
     rig = Rig(arm, sim, float(PARAMS['latency_timer_ms']), int(PARAMS['bus_retries']))
     try:
         rig.start_weld(seconds + 2.0, (1, 0))
-        rig.loop._starts.clear()
         time.sleep(seconds)
-        starts = np.array(rig.loop._starts)
+        starts = rig.loop.period_starts()
         fe = rig.loop.snapshot().command.following_error
     finally:
         rig.close()

@@ -42,6 +42,25 @@ class LoopSnapshot:
     plan_stamp: tuple[int, int]
 
 
+def raise_thread_priority(realtime: bool, nice: int) -> str:
+    """Give the calling thread real-time round-robin priority 1 (realtime), else the nice
+    value; best effort (needs CAP_SYS_NICE). A control loop outranks the ROS executor and other
+    work on the host: it sleeps most of each period, so it costs them little. Returns what it
+    got."""
+    tid = threading.get_native_id()
+    if realtime:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(1))
+            return 'SCHED_RR 1'
+        except (OSError, AttributeError):
+            pass
+    try:
+        os.setpriority(os.PRIO_PROCESS, tid, nice)
+        return f'nice {nice}'
+    except (OSError, AttributeError):
+        return 'normal'
+
+
 class ControlLoop:
     """Runs bus, executor and torch at rate_hz in its own thread.
 
@@ -72,6 +91,10 @@ class ControlLoop:
         self._plan_stamp = (0, 0)
         self.supervisor_fault = ''
         self.nice = -10
+        # not real-time: dynamixel_sdk spins on the port while it waits for a reply, and a
+        # spinning real-time thread starves the process that should answer (tried: worse)
+        self.realtime = False
+        self.priority = 'normal'
 
     # --- requests from other threads ----------------------------------------------------------
     def estop(self, active: bool) -> None:
@@ -103,8 +126,17 @@ class ControlLoop:
         return ''
 
     def snapshot(self) -> LoopSnapshot | None:
+        """The latest period, with loop rate and jitter over the recent periods."""
         with self._lock:
-            return self._snapshot
+            snap = self._snapshot
+            starts = np.array(self._starts)
+        if snap is None or len(starts) < 3:
+            return snap
+        periods = np.diff(starts)
+        return dataclasses.replace(
+            snap, loop_hz=1.0 / float(np.mean(periods)),
+            jitter_p99_ms=float(np.percentile(np.abs(periods - self.period), 99)) * 1000.0,
+            periods=len(starts))
 
     # --- the loop -----------------------------------------------------------------------------
     def start(self) -> None:
@@ -113,17 +145,13 @@ class ControlLoop:
         self._thread.start()
 
     def _run(self) -> None:
-        try:
-            # a control loop outranks the ROS executor and other work (best effort: needs
-            # CAP_SYS_NICE; the thread keeps the default priority otherwise)
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.nice)
-        except (OSError, AttributeError):
-            pass
+        self.priority = raise_thread_priority(self.realtime, self.nice)
         next_t = self.clock()
         last_error = ''
         while not self._stop.is_set():
             start = self.clock()
-            self._starts.append(start)
+            with self._lock:
+                self._starts.append(start)
             try:
                 self.cycle(start)
             except Exception as exc:  # the loop must survive and fail safe
@@ -183,18 +211,16 @@ class ControlLoop:
         return cmd
 
     def _publish(self, now: float, reading: BusReading, cmd: Command) -> None:
-        starts = np.array(self._starts)
-        if len(starts) > 2:
-            periods = np.diff(starts)
-            hz = 1.0 / float(np.mean(periods))
-            jitter = float(np.percentile(np.abs(periods - self.period), 99)) * 1000.0
-        else:
-            hz, jitter = 0.0, 0.0
-        snap = LoopSnapshot(now, reading, cmd, self.torch.snapshot(), self.torque_on, hz, jitter,
-                            len(self._starts), self.bus.crc_failures, self.bus.timeouts,
-                            self._plan_stamp)
+        # timing statistics are computed by the reader (snapshot()), not every period
+        snap = LoopSnapshot(now, reading, cmd, self.torch.snapshot(), self.torque_on, 0.0, 0.0,
+                            0, self.bus.crc_failures, self.bus.timeouts, self._plan_stamp)
         with self._lock:
             self._snapshot = snap
+
+    def period_starts(self) -> np.ndarray:
+        """[s] start times of the last (up to 1000) periods."""
+        with self._lock:
+            return np.array(self._starts)
 
     def stop(self, torque_off: bool = True) -> None:
         """Shutdown: arc off first (trigger, then gas), stop the thread, then torque off or
