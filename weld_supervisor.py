@@ -26,6 +26,7 @@ from weld_msgs.msg import ExecutionState, SeamPath, TorchState, WeldTrajectory
 
 EXIT_OK, EXIT_CHILD_DIED, EXIT_REFUSED, EXIT_ABORTED, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130
+SETTLE_S = 0.5   # [s] a seam must stay stable this long before an automatic start
 
 EXEC_NAMES = {v: k[len('STATE_'):] for k, v in vars(ExecutionState).items()
               if k.startswith('STATE_') and isinstance(v, int)}
@@ -78,7 +79,15 @@ class Monitor(Node):
         self.create_subscription(JointState, qos.JOINT_STATES, self._on_joints,
                                  _history(qos.FEEDBACK, 500))
         self.estop_pub = self.create_publisher(Bool, qos.ESTOP, qos.qos_for(qos.ESTOP))
-        self.start_client = self.create_client(Trigger, qos.START_SERVICE)
+        # The client is made when the first start is wanted, after the driver is up, and the
+        # call is made from this node's executor thread. A client that exists before its server
+        # was seen to have its first request answered only a minute later (Fast DDS, jazzy).
+        self.start_client = None
+        self._start_wanted = False
+        self._start_future = None
+        self._start_sent_at = 0.0
+        self.start_response: Trigger.Response | None = None
+        self.create_timer(0.05, self._start_tick)
 
     def _on_seam(self, msg: SeamPath):
         with self.records.lock:
@@ -116,6 +125,23 @@ class Monitor(Node):
             self.records.joint_states.append((stamp_ns(msg.header.stamp),
                                               list(msg.position)))
 
+    def request_start(self):
+        """Ask the driver to execute its plan; retried until the driver answers."""
+        self._start_wanted = True
+
+    def _start_tick(self):
+        if not self._start_wanted or self.start_response is not None:
+            return
+        if self._start_future is not None and self._start_future.done():
+            self.start_response = self._start_future.result()
+            return
+        if self.start_client is None:
+            self.start_client = self.create_client(Trigger, qos.START_SERVICE)
+        if self._start_future is None or time.monotonic() - self._start_sent_at > 3.0:
+            if self.start_client.service_is_ready():
+                self._start_future = self.start_client.call_async(Trigger.Request())
+                self._start_sent_at = time.monotonic()
+
     def estop(self, on: bool):
         self.estop_pub.publish(Bool(data=on))
 
@@ -134,6 +160,7 @@ class Supervisor:
         self.started_at = None
         self.start_requested = False
         self.weld_seam: SeamPath | None = None
+        self._stable_since: float | None = None
         self._last_status = ''
         self._last_print = 0.0
 
@@ -249,19 +276,26 @@ class Supervisor:
             self._last_status, self._last_print = line, now
 
     def _maybe_start(self, monitor: Monitor):
-        """In auto mode, ask the driver to weld once the seam is stable and planned."""
+        """In auto mode, ask the driver to weld once the seam is stable and planned.
+
+        The planner does not replan a seam that has not moved, so the plan in hand may carry
+        the stamp of an earlier frame; it is the plan of the current seam once the seam has
+        stayed stable for SETTLE_S (time for a replan of the last change to arrive).
+        """
         if self.args.start != 'auto' or self.start_requested:
             return
         r = self.records
         with r.lock:
             seam, plan = r.seam, r.latest_plan
-        if seam is None or plan is None or seam.frames_used < self.args.stable_frames:
+        if seam is None or seam.frames_used < self.args.stable_frames:
+            self._stable_since = None
             return
-        if stamp_ns(plan.header.stamp) < stamp_ns(seam.header.stamp):
-            return   # the plan of this seam is still on its way
-        if not monitor.start_client.service_is_ready():
+        now = time.monotonic()
+        if self._stable_since is None:
+            self._stable_since = now
+        if plan is None or now - self._stable_since < SETTLE_S:
             return
-        monitor.start_client.call_async(Trigger.Request())
+        monitor.request_start()
         self.start_requested = True
         self.started_at = time.time_ns() - 1
         self.weld_seam = seam
