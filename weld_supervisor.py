@@ -71,8 +71,10 @@ class Monitor(Node):
         deep = _history(qos.LATCHED, 100)
         self.create_subscription(SeamPath, qos.SEAM_PATH, self._on_seam, deep)
         self.create_subscription(SeamPath, qos.GROUND_TRUTH_SEAM, self._on_ground_truth, deep)
-        self.create_subscription(Image, qos.SEAM_IMAGE, self._on_seam_image,
-                                 qos.qos_for(qos.SEAM_IMAGE))
+        # The detector draws /weld/seam_image only while someone listens; the report needs one
+        # picture, so the monitor listens from the weld start until it has one.
+        self._image_sub = None
+        self.image_wanted = False
         self.create_subscription(WeldTrajectory, qos.TRAJECTORY, self._on_plan, deep)
         self.create_subscription(ExecutionState, qos.EXECUTION_STATE, self._on_exec, deep)
         self.create_subscription(TorchState, qos.TORCH_STATE, self._on_torch, deep)
@@ -128,8 +130,19 @@ class Monitor(Node):
     def request_start(self):
         """Ask the driver to execute its plan; retried until the driver answers."""
         self._start_wanted = True
+        self.image_wanted = True
+
+    def _image_tick(self):
+        have = self.records.seam_image is not None
+        if self.image_wanted and not have and self._image_sub is None:
+            self._image_sub = self.create_subscription(Image, qos.SEAM_IMAGE, self._on_seam_image,
+                                                       qos.qos_for(qos.SEAM_IMAGE))
+        elif have and self._image_sub is not None:
+            self.destroy_subscription(self._image_sub)
+            self._image_sub = None
 
     def _start_tick(self):
+        self._image_tick()
         if not self._start_wanted or self.start_response is not None:
             return
         if self._start_future is not None and self._start_future.done():

@@ -4,8 +4,8 @@
 1. Latency: the bag player (restamping each 1280x1024 frame at publication), seam_detector,
    anfis_ik and trajectory_planner run as separate processes; this program measures, for each
    WeldTrajectory, now minus its header stamp (the stamp of the camera frame it came from), over
-   many frames. Baseline in the same run: the latency of the raw camera image itself to this
-   process (the DDS transport alone).
+   many frames. Baseline in the same run: the age of the camera image itself on arrival in
+   this process (the DDS transport of a frame alone).
 2. Executed-path error: the whole demo (weld_stack.py) on the same bag, read from its report.
 
 Last line: one JSON object with latency_p50_ms, latency_p99_ms, executed_rms_mm,
@@ -32,17 +32,24 @@ sys.path.insert(0, str(ROOT))
 import weld_stack  # noqa: E402
 
 
-def measure_latency(bag: pathlib.Path, frames: int, timeout: float) -> dict:
+def measure_latency(bag: pathlib.Path, frames: int, timeout: float, rate: float) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import Image
+    from sensor_msgs.msg import CompressedImage
     from weld_msgs import qos
+    from weld_kinematics.trajectory_wire import stamp_of
     from weld_msgs.msg import WeldTrajectory
 
     args = weld_stack.parse_args(['--bag', str(bag), '--only',
                                   'bag_player,seam_detector,anfis_ik,trajectory_planner'])
     run_dir = pathlib.Path(tempfile.mkdtemp(prefix='bench_e2e_'))
     graph = weld_stack.build_graph(args, run_dir)
+    for spec, overrides in graph:
+        if spec.name == 'trajectory_planner':
+            # One trajectory per camera frame, even when the seam has not moved.
+            overrides['publish_unchanged'] = 'true'
+        if spec.name == 'bag_player':
+            spec.args += ['--rate', str(rate)]
     children = [weld_stack.Child(spec, weld_stack.node_command(spec, None, ov), run_dir)
                 for spec, ov in graph]
     context = rclpy.Context()
@@ -51,21 +58,24 @@ def measure_latency(bag: pathlib.Path, frames: int, timeout: float) -> dict:
     plan_lat, image_lat = [], []
     lock = threading.Lock()
 
-    def age_ms(stamp) -> float:
+    def age_ms(sec: int, nanosec: int) -> float:
         now = node.get_clock().now().nanoseconds
-        return (now - (stamp.sec * 1_000_000_000 + stamp.nanosec)) * 1e-6
+        return (now - (sec * 1_000_000_000 + nanosec)) * 1e-6
 
-    def on_plan(msg):
+    # Both taken as raw CDR: the stamp is read without deserialising a 4 MB image or a
+    # 0.5 MB trajectory in Python, which would time this program rather than the stack.
+    def on_plan(data: bytes):
         with lock:
-            plan_lat.append(age_ms(msg.header.stamp))
+            plan_lat.append(age_ms(*stamp_of(data)))
 
-    def on_image(msg):
+    def on_image(data: bytes):
         with lock:
-            image_lat.append(age_ms(msg.header.stamp))
+            image_lat.append(age_ms(*stamp_of(data)))
 
     node.create_subscription(WeldTrajectory, qos.TRAJECTORY, on_plan,
-                             rclpy.qos.QoSProfile(depth=50))
-    node.create_subscription(Image, qos.IMAGE_RAW, on_image, qos.qos_for(qos.IMAGE_RAW))
+                             rclpy.qos.QoSProfile(depth=50), raw=True)
+    node.create_subscription(CompressedImage, qos.IMAGE_COMPRESSED, on_image,
+                             qos.qos_for(qos.IMAGE_COMPRESSED), raw=True)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     deadline = time.monotonic() + timeout
@@ -120,10 +130,13 @@ def main() -> int:
     parser.add_argument('--frames', type=int, default=300,
                         help='trajectories to time after a warm-up of 10')
     parser.add_argument('--timeout', type=float, default=60.0, help='[s] for the latency part')
+    parser.add_argument('--rate', type=float, default=6.0,
+                        help='bag replay rate for the latency part (the 5 fps bags x 6 = the '
+                             "paper's 30 fps camera)")
     args = parser.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(40 + os.getpid() % 40))
-    latency = measure_latency(args.bag, args.frames, args.timeout)
+    latency = measure_latency(args.bag, args.frames, args.timeout, args.rate)
     print(f'latency camera frame -> WeldTrajectory: p50 {latency["latency_p50_ms"]} ms, '
           f'p99 {latency["latency_p99_ms"]} ms over {latency["frames"]} frames '
           f'(image transport alone p50 {latency["baseline_image_p50_ms"]} ms)', flush=True)

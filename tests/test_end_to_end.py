@@ -45,7 +45,8 @@ def assert_all_stopped(output: str):
 @pytest.mark.parametrize('bag', [b for b in bundled_bags() if b.stem not in NEGATIVE],
                          ids=lambda b: b.stem)
 def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path):
-    result = run_stack('--bag', bag, '--report', tmp_path, *FAST)
+    record = ['--record', tmp_path / 'run.mcap'] if bag.stem == 'horizontal' else []
+    result = run_stack('--bag', bag, '--report', tmp_path, *FAST, *record)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     summary = json.loads((tmp_path / 'summary.json').read_text())
     assert summary['reference'] == 'ground truth'
@@ -56,18 +57,30 @@ def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path):
         summary['planned_travel_speed_mm_s'], rel=0.03)
     assert (tmp_path / 'report.png').stat().st_size > 10_000
     assert_all_stopped(result.stdout)
+    if record:
+        from weld_perception.rosbag2_mcap import BagReader
+        reader = BagReader(tmp_path / 'run.mcap')
+        assert reader.complete and reader.profile == 'ros2'
+        counts = {name: info.message_count for name, info in reader.topics.items()}
+        for topic in ('/weld/seam_path', '/weld/trajectory', '/joint_states',
+                      '/weld/torch_state', '/camera/image_raw/compressed'):
+            assert counts.get(topic, 0) > 0, counts
 
 
 @pytest.mark.parametrize('bag', [BAGS / f'{n}.mcap' for n in NEGATIVE], ids=lambda b: b.stem)
 def test_no_seam_no_weld(bag, tmp_path):
-    if not bag.exists():
-        pytest.skip(f'{bag.name} is not bundled')
     result = run_stack('--bag', bag, '--report', tmp_path, '--timeout', '12')
     assert result.returncode == 4, result.stdout[-3000:] + result.stderr[-3000:]
     assert 'seam not found' in result.stdout
     assert 'starting the weld' not in result.stdout
     assert not (tmp_path / 'summary.json').exists()
     assert_all_stopped(result.stdout)
+
+
+def test_the_bundled_bags_cover_every_layout():
+    names = {b.stem for b in bundled_bags()}
+    assert {'horizontal', 'vertical', 'oblique', 't_joint', 'curved', 'noisy_flash',
+            *NEGATIVE} <= names, names
 
 
 def test_refuses_to_start_on_a_missing_bag(tmp_path):
@@ -80,3 +93,87 @@ def test_refuses_hardware_without_a_port():
     result = run_stack('--hardware')
     assert result.returncode == 2
     assert '--hardware needs --port' in result.stderr
+
+
+class RunningStack:
+    """weld_stack.py started in the background; its output goes to a file the test can read."""
+
+    def __init__(self, tmp_path: pathlib.Path, *args):
+        self.log = tmp_path / 'weld_stack.log'
+        self._out = open(self.log, 'w')
+        self.popen = subprocess.Popen([sys.executable, str(ROOT / 'weld_stack.py'),
+                                       *map(str, args)], stdout=self._out,
+                                      stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+
+    def output(self) -> str:
+        if not self._out.closed:
+            self._out.flush()
+        return self.log.read_text()
+
+    def run_folder(self) -> pathlib.Path:
+        match = re.search(r'run folder (\S+)', self.output())
+        assert match, self.output()
+        return pathlib.Path(match.group(1))
+
+    def wait(self, timeout: float) -> int:
+        try:
+            return self.popen.wait(timeout)
+        finally:
+            if self.popen.poll() is None:
+                self.popen.kill()
+            self._out.close()
+
+
+def weld_until_the_arc_is_on(tmp_path, ros_context, torch_log):
+    from weld_msgs.msg import TorchState
+    from weld_msgs.qos import TORCH_STATE
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    ros_context.node.create_subscription(
+        TorchState, TORCH_STATE, lambda m: torch_log.append((time.monotonic(), m)),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                   durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    stack = RunningStack(tmp_path, '--bag', BAGS / 'horizontal.mcap', '--report', tmp_path,
+                         '--travel-speed', '0.01', '--timeout', '90')
+    lit = ros_context.spin_until(lambda: any(m.arc_on for _, m in torch_log), timeout=90.0)
+    assert lit, stack.output()[-3000:]
+    return stack
+
+
+def assert_arc_went_off_after(torch_log, fault_time: float):
+    after = [m for t, m in torch_log if t >= fault_time]
+    assert after, 'no torch state after the fault'
+    assert not after[-1].arc_on
+    assert not any(m.arc_on for m in after[1:])
+
+
+def test_estop_mid_weld_ends_with_the_arc_off_and_every_process_stopped(tmp_path, ros_context):
+    from std_msgs.msg import Bool
+    from weld_msgs.qos import ESTOP, qos_for
+    torch_log = []
+    stack = weld_until_the_arc_is_on(tmp_path, ros_context, torch_log)
+    estop = ros_context.node.create_publisher(Bool, ESTOP, qos_for(ESTOP))
+    fault_time = time.monotonic()
+    estop.publish(Bool(data=True))
+    ros_context.spin_until(lambda: stack.popen.poll() is not None, timeout=60.0)
+    code = stack.wait(30.0)
+    out = stack.output()
+    assert code == 3, out[-3000:]
+    assert 'weld ESTOP' in out or 'weld ABORTED' in out
+    assert_arc_went_off_after(torch_log, fault_time)
+    assert_all_stopped(out)
+
+
+def test_servo_lost_mid_weld_ends_with_the_arc_off_and_every_process_stopped(tmp_path,
+                                                                             ros_context):
+    from weld_driver.servo_bus_sim import control
+    torch_log = []
+    stack = weld_until_the_arc_is_on(tmp_path, ros_context, torch_log)
+    fault_time = time.monotonic()
+    control(stack.run_folder() / 'bus.sock', op='fault', id=2, fault='no_reply')
+    ros_context.spin_until(lambda: stack.popen.poll() is not None, timeout=60.0)
+    code = stack.wait(30.0)
+    out = stack.output()
+    assert code == 3, out[-3000:]
+    assert 'servo 2' in out, out[-3000:]
+    assert_arc_went_off_after(torch_log, fault_time)
+    assert_all_stopped(out)
