@@ -168,6 +168,9 @@ class Supervisor:
         self.run_dir = run_dir
         self.child_cls = child_cls
         self.children = []
+        # Without the driver in this process group (--only), there is no weld to start or wait
+        # for here: the script watches and reports until it is stopped.
+        self.driver_here = any(spec.name == 'weld_driver' for spec, _ in commands)
         self.records = Records()
         self.interrupted = False
         self.started_at = None
@@ -344,10 +347,12 @@ class Supervisor:
                 if dead is not None:
                     code = self._child_failed(dead, f'exited with code {dead.popen.returncode}')
                     break
-                self._maybe_start(monitor)
+                if self.driver_here:
+                    self._maybe_start(monitor)
                 line, _, code = self._status()
                 self._print_status(line)
-                if code is None and self.args.start == 'auto' and time.monotonic() > deadline:
+                if (code is None and self.driver_here and self.args.start == 'auto'
+                        and time.monotonic() > deadline):
                     print(f'\nweld_stack: no finished weld after {self.args.timeout:.0f} s',
                           file=sys.stderr)
                     code = EXIT_TIMEOUT
