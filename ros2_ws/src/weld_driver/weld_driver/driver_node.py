@@ -23,12 +23,14 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from weld_kinematics.arm_model import load_arm
 from weld_kinematics.errors import ArmFileError
 from weld_kinematics.kinematics import forward_transform
+from weld_kinematics.trajectory_wire import stamp_of
 from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
 from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
                            TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)
@@ -139,6 +141,7 @@ class DriverNode(Node):
         self.loop: ControlLoop | None = None
         self._bus_error = ''
         self._last_torch = None
+        self._last_ignored_stamp = None
         self._last_exec = None
         self._exec_published = 0.0
 
@@ -148,8 +151,11 @@ class DriverNode(Node):
         self.pub_exec = self.create_publisher(ExecutionState, EXECUTION_STATE,
                                               qos_for(EXECUTION_STATE))
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
+        # Raw CDR: a 4500-point trajectory takes tens of ms to deserialise in Python, holding
+        # the GIL that the bus thread needs; while a plan executes, a new one is only looked
+        # at by its stamp and never deserialised, so the control loop keeps its period.
         self.create_subscription(WeldTrajectory, TRAJECTORY, self._on_trajectory,
-                                 qos_for(TRAJECTORY))
+                                 qos_for(TRAJECTORY), raw=True)
         self.create_subscription(Bool, ESTOP, self._on_estop, qos_for(ESTOP))
         self.create_service(Trigger, START_SERVICE, self._on_start)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -231,7 +237,19 @@ class DriverNode(Node):
         return snap.fault or ('torch in FAULT' if snap.state == tc.FAULT else '')
 
     # --- callbacks ----------------------------------------------------------------------------
-    def _on_trajectory(self, msg: WeldTrajectory) -> None:
+    def _on_trajectory(self, data: bytes) -> None:
+        if self.executor_core.state == ex.EXECUTING:
+            stamp = stamp_of(data)
+            if stamp != self._last_ignored_stamp:
+                self._last_ignored_stamp = stamp
+                self.get_logger().warning(f'trajectory stamped {stamp} ignored: a plan is '
+                                          'executing (plans never switch mid-weld)')
+            return
+        try:
+            msg = deserialize_message(data, WeldTrajectory)
+        except Exception as exc:      # bytes that are not a WeldTrajectory: say so, go on
+            self.get_logger().error(f'trajectory rejected: not a WeldTrajectory ({exc})')
+            return
         try:
             plan = plan_from_msg(msg, self.arm.joint_names)
             tc.check_set_points(plan.wire_feed_speed, plan.voltage)
