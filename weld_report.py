@@ -17,8 +17,7 @@ import numpy as np
 
 from weld_kinematics.arm_model import load_arm
 from weld_kinematics.kinematics import forward_position
-from weld_kinematics.path_metrics import (distance_to_polyline, path_length,
-                                          quantization_floor_rms)
+from weld_kinematics.path_metrics import distance_to_polyline, quantization_floor_rms
 from weld_msgs.msg import ExecutionState
 
 EXECUTING_OR_AFTER = (ExecutionState.STATE_EXECUTING, ExecutionState.STATE_DONE)
@@ -161,7 +160,7 @@ def write_figure(result: dict, path: pathlib.Path) -> None:
 
     ax = axes[0, 1]
     ref, tool, weld = result['reference'], result['tool'], result['weld']
-    pt, pw = result['planned_tool'], result['planned_weld']
+    pt = result['planned_tool']
     ax.plot(ref[:, 1] * 1e3, ref[:, 0] * 1e3, 'k-', lw=3, alpha=0.3,
             label=result['reference_name'])
     ax.plot(pt[:, 1] * 1e3, pt[:, 0] * 1e3, 'b--', lw=1, label='planned (whole trajectory)')

@@ -17,7 +17,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -241,12 +241,11 @@ class Supervisor:
                 time.sleep(0.1)
             except Exception:  # the context may already be gone; the driver stops safely anyway
                 pass
-        order = sorted(self.children, key=lambda c: c.spec.name != 'weld_driver')
-        driver_first = order[:1] if order and order[0].spec.name == 'weld_driver' else []
-        rest = [c for c in reversed(self.children) if c not in driver_first]
-        for child in driver_first + rest:
+        drivers = [c for c in self.children if c.spec.name == 'weld_driver']
+        rest = [c for c in reversed(self.children) if c.spec.name != 'weld_driver']
+        for child in drivers + rest:
             code = child.stop(timeout=8.0)
-            if code not in (0, None, -signal.SIGINT, 130) and self.args is not None:
+            if code not in (0, None, -signal.SIGINT, 130):
                 print(f'weld_stack: {child.spec.name} ended with code {code}', flush=True)
 
     # --- the status loop --------------------------------------------------------------------

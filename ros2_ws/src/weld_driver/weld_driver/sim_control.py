@@ -107,7 +107,6 @@ def open_pty(link: str | None) -> tuple[int, int, str]:
 def main(argv: list[str] | None = None) -> int:
     """Send one request from the command line and print the reply (exit 1 unless ok)."""
     import argparse
-    import sys
     parser = argparse.ArgumentParser(
         prog='python -m weld_driver.sim_control',
         description='Send one JSON request to servo_bus_sim or welder_sim and print the reply, '
