@@ -107,8 +107,10 @@ def analyse(records, weld_seam, started_at_ns: int) -> dict:
             arc_on_s += (t1 - t0) * 1e-9
     floor = quantization_floor_rms(arm, planned_q[planned_weld], planned_tool[planned_weld])
     detected = _points(weld_seam)
-    detection_error = (distance_to_polyline(detected, _points(ground_truth))
-                       if reference_name == 'ground truth' else np.zeros(1))
+    detection_rms_mm = None      # unknown without ground truth
+    if reference_name == 'ground truth':
+        detection_error = distance_to_polyline(detected, _points(ground_truth))
+        detection_rms_mm = round(float(np.sqrt(np.mean(detection_error ** 2))) * 1e3, 4)
     return {
         'arm': arm, 'plan': plan, 'reference': reference, 'reference_name': reference_name,
         'tool': tool, 'tfs': tfs, 'weld': weld, 'js_q': js_q, 'error': error, 'along': along,
@@ -123,7 +125,7 @@ def analyse(records, weld_seam, started_at_ns: int) -> dict:
             'executed_rms_mm': round(float(np.sqrt(np.mean(error ** 2))) * 1e3, 4),
             'executed_max_mm': round(float(np.max(error)) * 1e3, 4),
             'quantization_floor_rms_mm': round(floor * 1e3, 4),
-            'detection_rms_mm': round(float(np.sqrt(np.mean(detection_error ** 2))) * 1e3, 4),
+            'detection_rms_mm': detection_rms_mm,
             'reference': reference_name,
             'weld_samples': int(weld.sum()),
             'solver_note': plan.note,
@@ -229,5 +231,7 @@ def format_summary(summary: dict) -> str:
         f"  tool-path error      RMS {summary['executed_rms_mm']:.3f} mm, "
         f"max {summary['executed_max_mm']:.3f} mm vs {summary['reference']}",
         f"  servo resolution     RMS floor {summary['quantization_floor_rms_mm']:.3f} mm",
-        f"  seam detection       RMS {summary['detection_rms_mm']:.3f} mm vs ground truth",
+        (f"  seam detection       RMS {summary['detection_rms_mm']:.3f} mm vs ground truth"
+         if summary['detection_rms_mm'] is not None else
+         '  seam detection       no ground truth to compare with'),
     ])

@@ -100,7 +100,7 @@ def build_graph(args: argparse.Namespace, run_dir: pathlib.Path) -> list[tuple[N
                            ros_node='seam_detector'), {}))
     if args.camera:
         graph.append((NodeSpec('camera_node', 'weld_perception', 'camera_node', [],
-                               ros_node='camera_node'), {'device': args.camera}))
+                               ros_node='camera_node'), {'source': args.camera}))
     else:
         player_args = [str(args.bag), '--loop', '--restamp']
         graph.append((NodeSpec('bag_player', 'weld_perception', 'bag_player', player_args,

@@ -177,3 +177,27 @@ def test_servo_lost_mid_weld_ends_with_the_arc_off_and_every_process_stopped(tmp
     assert 'servo 2' in out, out[-3000:]
     assert_arc_went_off_after(torch_log, fault_time)
     assert_all_stopped(out)
+
+
+def test_a_camera_source_welds_against_the_detected_seam(tmp_path):
+    """--camera with a video file (any source OpenCV opens): camera_node instead of a bag, and
+    no ground truth, so the report measures against the detected seam and says so."""
+    import cv2
+    from weld_perception.scene_renderer import render_frame, scene_by_name
+    spec = scene_by_name('vertical')
+    video = tmp_path / 'cell.avi'
+    frames = [render_frame(spec, k).image for k in range(6)]
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'MJPG'), 10.0,
+                             (frames[0].shape[1], frames[0].shape[0]))
+    for frame in frames:
+        writer.write(frame)
+    writer.release()
+    result = run_stack('--camera', video, '--report', tmp_path, *FAST)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert 'started camera_node' in result.stdout and 'bag_player' not in result.stdout
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['reference'] == 'detected seam (no ground truth)'
+    assert summary['detection_rms_mm'] is None
+    assert 'no ground truth to compare with' in result.stdout
+    assert summary['executed_rms_mm'] < 0.5, summary
+    assert_all_stopped(result.stdout)
