@@ -27,10 +27,6 @@ class ReportError(Exception):
     """Not enough was recorded to report on the weld; the text says what is missing."""
 
 
-def _ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
 def _seconds(duration) -> float:
     return duration.sec + duration.nanosec * 1e-9
 

@@ -24,7 +24,8 @@ from std_srvs.srv import Trigger
 from weld_msgs import qos
 from weld_msgs.msg import ExecutionState, SeamPath, TorchState, WeldTrajectory
 
-EXIT_OK, EXIT_CHILD_DIED, EXIT_REFUSED, EXIT_ABORTED, EXIT_TIMEOUT = 0, 1, 2, 3, 4
+# Exit codes of a run (weld_stack.py adds 2: refused to start, before any process runs).
+EXIT_OK, EXIT_CHILD_DIED, EXIT_ABORTED, EXIT_TIMEOUT = 0, 1, 3, 4
 EXIT_INTERRUPTED = 130
 SETTLE_S = 0.5   # [s] a seam must stay stable this long before an automatic start
 
