@@ -55,7 +55,7 @@ bench: setup $(BENCH_STAMP)
 	  echo "== $$p"; $(RUN) python $$p; done
 
 bags: setup
-	$(RUN) python -m weld_perception.make_bags --out bags
+	$(RUN) python -m weld_sim.make_bags --out bags
 
 clean:
 	rm -rf $(VENV) $(WS)/build $(WS)/install $(WS)/log

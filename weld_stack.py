@@ -80,10 +80,10 @@ def build_graph(args: argparse.Namespace, run_dir: pathlib.Path) -> list[tuple[N
     torch_port = str(run_dir / 'ttyTORCH0') if args.sim else args.torch_port
     graph: list[tuple[NodeSpec, dict]] = []
     if args.sim:
-        graph.append((NodeSpec('servo_bus_sim', 'weld_driver', 'servo_bus_sim',
+        graph.append((NodeSpec('servo_bus_sim', 'weld_sim', 'servo_bus_sim',
                                ['--link', servo_port, '--control', str(run_dir / 'bus.sock')]),
                       {}))
-        graph.append((NodeSpec('welder_sim', 'weld_driver', 'welder_sim',
+        graph.append((NodeSpec('welder_sim', 'weld_sim', 'welder_sim',
                                ['--link', torch_port, '--control', str(run_dir / 'welder.sock')]),
                       {}))
     # The simulated welder sits behind the same relay-board protocol as the real torch, so the
@@ -103,10 +103,10 @@ def build_graph(args: argparse.Namespace, run_dir: pathlib.Path) -> list[tuple[N
                                ros_node='camera_node'), {'source': args.camera}))
     else:
         player_args = [str(args.bag), '--loop', '--restamp']
-        graph.append((NodeSpec('bag_player', 'weld_perception', 'bag_player', player_args,
+        graph.append((NodeSpec('bag_player', 'weld_bags', 'bag_player', player_args,
                                ros_node='bag_player', params=False), {}))
     if args.record:
-        graph.append((NodeSpec('bag_recorder', 'weld_perception', 'bag_recorder',
+        graph.append((NodeSpec('bag_recorder', 'weld_bags', 'bag_recorder',
                                ['-o', str(args.record), '--all'], ros_node='bag_recorder',
                                params=False), {}))
     if args.only:

@@ -34,7 +34,7 @@ RECORDED_FPS = 30.0
 
 def _frames(n_distinct: int = 3):
     from sensor_msgs.msg import Image
-    from weld_perception import scene_renderer as sr
+    from weld_sim import scene_renderer as sr
     from weld_perception.image_conversion import fill_image_msg
     spec = sr.scene_by_name('horizontal')
     out = []
@@ -48,9 +48,9 @@ def write_bag(path: pathlib.Path, n: int, compression: str, frames) -> float:
     """Write n frames; return the seconds it took."""
     from builtin_interfaces.msg import Time
     from weld_msgs.qos import CAMERA_INFO, GROUND_TRUTH_SEAM, IMAGE_RAW, qos_for
-    from weld_perception import make_bags, scene_renderer as sr
+    from weld_sim import make_bags, scene_renderer as sr
     from weld_perception.camera_model import load_camera_model
-    from weld_perception.rosbag2_mcap import BagWriter, RecordedQos
+    from weld_bags.rosbag2_mcap import BagWriter, RecordedQos
     camera = load_camera_model()
     t0 = time.perf_counter()
     with BagWriter(path, compression=compression, ros_distro='jazzy') as bag:
@@ -81,7 +81,7 @@ def file_read_seconds(path: pathlib.Path) -> float:
 
 def read_seconds(path: pathlib.Path) -> tuple[float, int]:
     from weld_msgs.qos import IMAGE_RAW
-    from weld_perception.rosbag2_mcap import BagReader
+    from weld_bags.rosbag2_mcap import BagReader
     t0 = time.perf_counter()
     n = 0
     for _, msg in BagReader(path).read_messages([IMAGE_RAW]):
@@ -121,7 +121,7 @@ def replay(path: pathlib.Path, n: int, rate: float) -> tuple[float, int, float]:
     import rclpy
     from rclpy.parameter import Parameter
     from weld_msgs.qos import IMAGE_RAW
-    from weld_perception.bag_player import BagPlayer
+    from weld_bags.bag_player import BagPlayer
     sub = subprocess.Popen([sys.executable, '-c', SUBSCRIBER, str(n)], stdout=subprocess.PIPE,
                            text=True)
     assert sub.stdout.readline().strip() == 'ready'

@@ -39,7 +39,7 @@ from weld_driver import executor as ex  # noqa: E402
 from weld_driver import torch as tc  # noqa: E402
 from weld_driver.control_loop import ControlLoop  # noqa: E402
 from weld_driver.servo_bus import ServoBus, joint_servos  # noqa: E402
-from weld_driver.sim_control import request  # noqa: E402
+from weld_sim.sim_control import request  # noqa: E402
 
 CONFIG = yaml.safe_load((ROOT / 'ros2_ws/src/weld_driver/config/weld_driver.yaml').read_text())
 PARAMS = CONFIG['weld_driver']['ros__parameters']
@@ -49,7 +49,7 @@ RATE_HZ = float(PARAMS['control_rate_hz'])
 class Sim:
     def __init__(self, tmp: pathlib.Path, name: str):
         self.port, self.sock = str(tmp / f'{name}.tty'), str(tmp / f'{name}.sock')
-        self.proc = subprocess.Popen([sys.executable, '-m', 'weld_driver.servo_bus_sim',
+        self.proc = subprocess.Popen([sys.executable, '-m', 'weld_sim.servo_bus_sim',
                                       '--link', self.port, '--control', self.sock],
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                      env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))

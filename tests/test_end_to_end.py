@@ -58,7 +58,7 @@ def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path):
     assert (tmp_path / 'report.png').stat().st_size > 10_000
     assert_all_stopped(result.stdout)
     if record:
-        from weld_perception.rosbag2_mcap import BagReader
+        from weld_bags.rosbag2_mcap import BagReader
         reader = BagReader(tmp_path / 'run.mcap')
         assert reader.complete and reader.profile == 'ros2'
         counts = {name: info.message_count for name, info in reader.topics.items()}
@@ -165,7 +165,7 @@ def test_estop_mid_weld_ends_with_the_arc_off_and_every_process_stopped(tmp_path
 
 def test_servo_lost_mid_weld_ends_with_the_arc_off_and_every_process_stopped(tmp_path,
                                                                              ros_context):
-    from weld_driver.servo_bus_sim import control
+    from weld_sim.servo_bus_sim import control
     torch_log = []
     stack = weld_until_the_arc_is_on(tmp_path, ros_context, torch_log)
     fault_time = time.monotonic()
@@ -183,7 +183,7 @@ def test_a_camera_source_welds_against_the_detected_seam(tmp_path):
     """--camera with a video file (any source OpenCV opens): camera_node instead of a bag, and
     no ground truth, so the report measures against the detected seam and says so."""
     import cv2
-    from weld_perception.scene_renderer import render_frame, scene_by_name
+    from weld_sim.scene_renderer import render_frame, scene_by_name
     spec = scene_by_name('vertical')
     video = tmp_path / 'cell.avi'
     frames = [render_frame(spec, k).image for k in range(6)]

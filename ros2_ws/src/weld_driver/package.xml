@@ -3,7 +3,7 @@
 <package format="3">
   <name>weld_driver</name>
   <version>0.1.0</version>
-  <description>Dynamixel servo bus (Protocol 2.0) and MIG torch with safety interlocks; a software servo bus and a simulated welder.</description>
+  <description>Dynamixel servo bus (Protocol 2.0) and MIG torch with safety interlocks.</description>
   <maintainer email="maintainers@weld-stack.org">Weld Stack Maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -17,13 +17,11 @@ setup(
     zip_safe=True,
     maintainer='Weld Stack Maintainers',
     maintainer_email='maintainers@weld-stack.org',
-    description='Dynamixel servo bus (Protocol 2.0) and MIG torch with safety interlocks; a software servo bus and a simulated welder.',
+    description='Dynamixel servo bus (Protocol 2.0) and MIG torch with safety interlocks.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'weld_driver = weld_driver.driver_node:main',
-            'servo_bus_sim = weld_driver.servo_bus_sim:main',
-            'welder_sim = weld_driver.welder_sim:main',
         ],
     },
 )

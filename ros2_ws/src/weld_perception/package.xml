@@ -3,7 +3,7 @@
 <package format="3">
   <name>weld_perception</name>
   <version>0.1.0</version>
-  <description>Seam detection in camera images, camera calibration to the robot frame, camera and bag sources.</description>
+  <description>Seam detection in camera images, camera calibration to the robot frame, the camera node.</description>
   <maintainer email="maintainers@weld-stack.org">Weld Stack Maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -17,15 +17,13 @@ setup(
     zip_safe=True,
     maintainer='Weld Stack Maintainers',
     maintainer_email='maintainers@weld-stack.org',
-    description='Seam detection in camera images, camera calibration to the robot frame, camera and bag sources.',
+    description='Seam detection in camera images, camera calibration to the robot frame, the camera node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'seam_detector = weld_perception.seam_detector_node:main',
             'camera_node = weld_perception.camera_node:main',
             'weld-seam = weld_perception.seam_cli:main',
-            'bag_player = weld_perception.bag_player:main',
-            'bag_recorder = weld_perception.bag_recorder:main',
         ],
     },
 )

@@ -1,5 +1,4 @@
-"""Fixtures of weld_driver's tests: the software servo bus and welder as real processes, and
-small weld plans."""
+"""Fixtures of weld_driver's tests: small weld plans (the simulators are in the root conftest)."""
 
 from __future__ import annotations
 
@@ -8,54 +7,6 @@ import time
 
 import numpy as np
 import pytest
-
-
-class SimProcess:
-    """A running simulator: its pty link, control socket and process."""
-
-    def __init__(self, proc, link: pathlib.Path, sock: pathlib.Path):
-        self.proc, self.port, self.sock = proc, str(link), str(sock)
-
-    def control(self, **request) -> dict:
-        from weld_driver.sim_control import request as send
-        return send(self.sock, **request)
-
-
-def _wait_for(paths, proc, timeout=20.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if all(p.exists() for p in paths):
-            return
-        if not proc.alive():
-            break
-        time.sleep(0.05)
-    raise RuntimeError(f'simulator did not come up: {proc.output()[-2000:]}')
-
-
-@pytest.fixture
-def bus_sim(spawn, tmp_path):
-    """servo_bus_sim with servos 1,2,3 on tmp_path/ttyWELD0, control tmp_path/bus.sock."""
-    link, sock = tmp_path / 'ttyWELD0', tmp_path / 'bus.sock'
-    proc = spawn('node:weld_driver/servo_bus_sim', '--link', link, '--control', sock,
-                 name='servo_bus_sim')
-    _wait_for([link, sock], proc)
-    return SimProcess(proc, link, sock)
-
-
-@pytest.fixture
-def welder(spawn, tmp_path):
-    """welder_sim on tmp_path/ttyTORCH0, control tmp_path/welder.sock."""
-    link, sock = tmp_path / 'ttyTORCH0', tmp_path / 'welder.sock'
-    proc = spawn('node:weld_driver/welder_sim', '--link', link, '--control', sock,
-                 name='welder_sim')
-    _wait_for([link, sock], proc)
-    return SimProcess(proc, link, sock)
-
-
-@pytest.fixture
-def arm():
-    from weld_kinematics.arm_model import load_arm
-    return load_arm()
 
 
 def weld_plan_arrays(arm, duration: float = 3.0, n: int = 31, start=None):

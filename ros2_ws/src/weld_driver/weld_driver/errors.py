@@ -5,10 +5,6 @@ class DriverError(Exception):
     """Base class of every error raised by weld_driver."""
 
 
-class ProtocolError(DriverError):
-    """A Protocol 2.0 packet is malformed (the text shows the bytes)."""
-
-
 class BusError(DriverError):
     """The servo bus cannot be opened or set up (wrong port, wrong model, no answer)."""
 

@@ -4,7 +4,7 @@ pipeline as the baseline, and results (never exceptions) for bad input."""
 import numpy as np
 import pytest
 
-from weld_perception import scene_renderer as sr
+from weld_sim import scene_renderer as sr
 from weld_perception.camera_model import load_camera_model
 from weld_perception.seam_detector import (JOINT_BUTT, JOINT_T, ORIENTATION_CURVED, SeamResult,
                                            PaperPipeline, SeamDetector, classify_orientation,

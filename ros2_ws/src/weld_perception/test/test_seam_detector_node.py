@@ -12,7 +12,7 @@ from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW
 from weld_perception.camera_model import load_camera_model
 from weld_perception.camera_node import camera_info_msg
 
-from weld_perception import scene_renderer as sr
+from weld_sim import scene_renderer as sr
 from weld_perception.image_conversion import fill_compressed_msg, fill_image_msg
 
 pytestmark = pytest.mark.e2e
@@ -130,7 +130,7 @@ def test_recorded_bag_played_into_the_node_gives_the_ground_truth_seam(spawn, ro
     node.create_subscription(SeamPath, GROUND_TRUTH_SEAM, truth.append,
                              qos_for(GROUND_TRUTH_SEAM))
     detector = spawn('node:weld_perception/seam_detector')
-    player = spawn('node:weld_perception/bag_player', str(bag), '--loop', '--delay', '1.0')
+    player = spawn('node:weld_bags/bag_player', str(bag), '--loop', '--delay', '1.0')
     ok = ros_context.spin_until(lambda: bool(truth) and sum(s.found for s in seams) >= 3, 60.0)
     assert ok, detector.output() + player.output()
     got = [s for s in seams if s.found][-1]

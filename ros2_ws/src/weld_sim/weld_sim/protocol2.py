@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import struct
 
-from weld_driver.errors import ProtocolError
+from weld_sim.errors import ProtocolError
 
 HEADER = b'\xff\xff\xfd\x00'
 BROADCAST_ID = 0xFE

@@ -12,8 +12,8 @@ import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from weld_perception import rosbag2_mcap as rb
-from weld_perception.bag_recorder import TopicRecorder, subscription_qos
+from weld_bags import rosbag2_mcap as rb
+from weld_bags.bag_recorder import TopicRecorder, subscription_qos
 
 ROOT = pathlib.Path(__file__).resolve().parents[4]
 CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'bags.yaml'
@@ -61,7 +61,7 @@ def test_records_a_live_graph_and_finishes_the_file_on_a_signal(
     seam_pub = node.create_publisher(SeamPath, SEAM_PATH, LATCHED)
     seam = samples.seam_path()
     seam_pub.publish(seam)                          # before the recorder: latched, still got
-    recorder = spawn('node:weld_perception/bag_recorder', '-o', out, '--topics', '/chatter',
+    recorder = spawn('node:weld_bags/bag_recorder', '-o', out, '--topics', '/chatter',
                      SEAM_PATH, '--flush-interval', '0.2')
     _wait_subscribed(ros_context, ['/chatter', SEAM_PATH], recorder)
     for i in range(20):
@@ -91,7 +91,7 @@ def test_records_a_live_graph_and_finishes_the_file_on_a_signal(
 def test_killed_recorder_leaves_a_file_readable_to_its_last_chunk(spawn, ros_context, tmp_path):
     out = tmp_path / 'killed.mcap'
     chatter = ros_context.node.create_publisher(String, '/chatter', RELIABLE)
-    recorder = spawn('node:weld_perception/bag_recorder', '-o', out, '--topics', '/chatter',
+    recorder = spawn('node:weld_bags/bag_recorder', '-o', out, '--topics', '/chatter',
                      '--flush-interval', '0.2')
     _wait_subscribed(ros_context, ['/chatter'], recorder)
     for i in range(10):
@@ -127,7 +127,7 @@ def test_topic_recorder_in_process(ros_context, tmp_path):
 
 def test_declared_defaults_match_config_file(ros_context, tmp_path):
     from rclpy.parameter import Parameter
-    from weld_perception.bag_recorder import BagRecorder
+    from weld_bags.bag_recorder import BagRecorder
     rec = BagRecorder(context=ros_context.context, parameter_overrides=[
         Parameter('output', value=str(tmp_path / 'd.mcap')),
         Parameter('topics', value=['/x'])])
@@ -143,7 +143,7 @@ def test_declared_defaults_match_config_file(ros_context, tmp_path):
 
 
 def test_cli_errors_and_help(tmp_path):
-    exe = ROOT / 'ros2_ws' / 'install' / 'weld_perception' / 'lib' / 'weld_perception' / \
+    exe = ROOT / 'ros2_ws' / 'install' / 'weld_bags' / 'lib' / 'weld_bags' / \
         'bag_recorder'
     run = subprocess.run([sys.executable, exe, '-o', tmp_path / 'x.mcap'], capture_output=True,
                          text=True, timeout=60)

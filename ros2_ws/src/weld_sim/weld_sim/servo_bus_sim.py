@@ -37,8 +37,8 @@ import sys
 import time
 
 from weld_driver import control_table as ct
-from weld_driver import protocol2 as p2
-from weld_driver import sim_control
+from weld_sim import protocol2 as p2
+from weld_sim import sim_control
 
 FAULTS = ('none', 'no_reply', 'bad_crc', 'overload', 'jam')
 

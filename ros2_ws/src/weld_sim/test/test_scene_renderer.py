@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from weld_perception import scene_renderer as sr
+from weld_sim import scene_renderer as sr
 from weld_perception.camera_model import load_camera_model
 
 

@@ -29,8 +29,8 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, Paramete
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from weld_perception import message_types
-from weld_perception.rosbag2_mcap import (BagError, BagMessage, BagReader, TopicInfo,
+from weld_bags import message_types
+from weld_bags.rosbag2_mcap import (BagError, BagMessage, BagReader, TopicInfo,
                                           header_stamp_ns, parse_remaps, restamp_cdr,
                                           split_ros_args, starts_with_header)
 
@@ -227,12 +227,12 @@ class BagPlayer(Node):
     def _publish_decoded(self, pub, data: bytes, topic: str) -> None:
         from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import CompressedImage, Image
-        from weld_perception.errors import PerceptionError
+        from weld_perception.errors import ImageConversionError
         from weld_perception.image_conversion import compressed_to_array, fill_image_msg
         try:
             compressed = deserialize_message(data, CompressedImage)
             image = fill_image_msg(Image(), compressed_to_array(compressed), 'bgr8')
-        except PerceptionError as exc:
+        except ImageConversionError as exc:
             self.get_logger().warning(f'{topic}: cannot decode an image ({exc})',
                                       throttle_duration_sec=5.0)
             return

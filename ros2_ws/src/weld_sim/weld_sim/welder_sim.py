@@ -21,7 +21,7 @@ import signal
 import sys
 import time
 
-from weld_driver import sim_control
+from weld_sim import sim_control
 from weld_driver.torch import GAS_RELAY, RELAY_BAUD, TRIGGER_RELAY, RelayDecoder
 
 

@@ -42,11 +42,12 @@ from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, IndexType, Writer, __version__ as MCAP_VERSION
 
-from weld_perception import message_types
-from weld_perception.errors import PerceptionError
+from weld_bags import message_types
+from weld_bags.errors import BagError
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 PROFILE = 'ros2'
+# The writer's name as bags/ were written with it (kept so that `make bags` stays bit for bit).
 LIBRARY = f'weld_perception rosbag2_mcap (mcap-python {MCAP_VERSION})'
 SCHEMA_ENCODING = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
@@ -68,10 +69,6 @@ DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unkn
               4: 'best_available'}
 LIVELINESS = {0: 'system_default', 1: 'automatic', 2: 'manual_by_node', 3: 'manual_by_topic',
               4: 'unknown', 5: 'best_available'}
-
-
-class BagError(PerceptionError):
-    """A bag cannot be opened, written or understood; the text names the file and the fault."""
 
 
 # --------------------------------------------------------------------------------------------

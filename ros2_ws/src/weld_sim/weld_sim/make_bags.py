@@ -1,6 +1,6 @@
 """Render the standard scenes into the bags of bags/ (``make bags``), bit for bit reproducibly.
 
-    python -m weld_perception.make_bags --out bags [--only horizontal ...] [--list]
+    python -m weld_sim.make_bags --out bags [--only horizontal ...] [--list]
 
 Each bag holds, per frame, ``/camera/image_raw/compressed`` (sensor_msgs/CompressedImage, JPEG
 quality 85) or ``/camera/image_raw`` (sensor_msgs/Image bgr8, the one raw bag),
@@ -21,7 +21,7 @@ import pathlib
 import sys
 from typing import Callable
 
-from weld_perception import scene_renderer
+from weld_sim import scene_renderer
 from weld_perception.camera_model import CameraModel, load_camera_model
 
 T0_NS = 1_765_700_000 * 1_000_000_000        # [ns] first frame's stamp
@@ -101,7 +101,7 @@ def write_bag(plan: BagPlan, out_dir: pathlib.Path, camera: CameraModel | None =
               on_frame: Callable[[], None] | None = None) -> pathlib.Path:
     """Render one plan into out_dir/<name>.mcap and return its path."""
     from weld_msgs.qos import CAMERA_INFO, GROUND_TRUTH_SEAM, qos_for
-    from weld_perception.rosbag2_mcap import BagWriter, RecordedQos
+    from weld_bags.rosbag2_mcap import BagWriter, RecordedQos
     camera = camera or load_camera_model()
     path = pathlib.Path(out_dir) / f'{plan.name}.mcap'
     topics = {plan.image_topic: ('sensor_msgs/msg/CompressedImage' if plan.encoding == 'jpeg'
@@ -126,7 +126,7 @@ def write_bag(plan: BagPlan, out_dir: pathlib.Path, camera: CameraModel | None =
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog='python -m weld_perception.make_bags',
+        prog='python -m weld_sim.make_bags',
         description='Render the standard weld scenes into rosbag2-compatible MCAP bags with '
                     'camera images, camera_info and ground-truth seams (deterministic).')
     parser.add_argument('--out', default='bags', help='output folder (default: bags)')

@@ -34,8 +34,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from weld_perception import message_types
-from weld_perception.rosbag2_mcap import (COMPRESSION, DEFAULT_CHUNK_SIZE, BagError, BagWriter,
+from weld_bags import message_types
+from weld_bags.rosbag2_mcap import (COMPRESSION, DEFAULT_CHUNK_SIZE, BagError, BagWriter,
                                           RecordedQos, split_ros_args)
 
 NODE_NAME = 'bag_recorder'

@@ -3,8 +3,8 @@
 import dynamixel_sdk as sdk
 import pytest
 
-from weld_driver import protocol2 as p2
-from weld_driver.errors import ProtocolError
+from weld_sim import protocol2 as p2
+from weld_sim.errors import ProtocolError
 
 
 class CapturePort:

@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     """Send one request from the command line and print the reply (exit 1 unless ok)."""
     import argparse
     parser = argparse.ArgumentParser(
-        prog='python -m weld_driver.sim_control',
+        prog='python -m weld_sim.sim_control',
         description='Send one JSON request to servo_bus_sim or welder_sim and print the reply, '
                     'e.g. \'{"op": "fault", "id": 2, "fault": "no_reply"}\'.')
     parser.add_argument('socket', help='the simulator\'s --control socket')

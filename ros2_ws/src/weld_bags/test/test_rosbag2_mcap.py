@@ -10,8 +10,8 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 from rclpy.serialization import serialize_message
 
-from weld_perception import message_types
-from weld_perception import rosbag2_mcap as rb
+from weld_bags import message_types
+from weld_bags import rosbag2_mcap as rb
 
 HERE = pathlib.Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location(

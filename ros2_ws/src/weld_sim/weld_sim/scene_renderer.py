@@ -34,7 +34,7 @@ import cv2
 import numpy as np
 
 from weld_perception.camera_model import CameraModel, load_camera_model
-from weld_perception.errors import PerceptionError
+from weld_sim.errors import SceneError
 
 LAYOUTS = ('horizontal', 'vertical', 'oblique', 't_joint', 'curved', 'no_joint', 'empty_table')
 
@@ -58,10 +58,6 @@ JOINT_BUTT = 1
 JOINT_T = 2
 
 N_SEAM_POINTS = 41              # ground-truth polyline samples, start to end
-
-
-class SceneError(PerceptionError):
-    """A scene specification has a bad value (named in the text)."""
 
 
 @dataclasses.dataclass(frozen=True)

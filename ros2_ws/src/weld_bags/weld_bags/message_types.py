@@ -22,7 +22,7 @@ import os
 import pathlib
 import re
 
-from weld_perception.errors import PerceptionError
+from weld_bags.errors import MessageTypeError
 
 PRIMITIVE_TYPES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8',
                              'int16', 'uint16', 'int32', 'uint32', 'int64', 'uint64', 'string',
@@ -34,10 +34,6 @@ _TYPE_NAME = re.compile(r'^([A-Za-z0-9_]+)/(?:msg/)?([A-Za-z0-9_]+)$')
 # A field's type at the start of a line, optionally with array brackets, then whitespace
 # (the same rule rosbag2's local message definition source uses to find dependencies).
 _FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
-
-
-class MessageTypeError(PerceptionError):
-    """A message type name is malformed, or its package, class or .msg file cannot be found."""
 
 
 def split_type_name(type_name: str) -> tuple[str, str]:

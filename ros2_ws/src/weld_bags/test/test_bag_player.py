@@ -12,9 +12,9 @@ import pytest
 import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from weld_perception import make_bags
-from weld_perception import rosbag2_mcap as rb
-from weld_perception import scene_renderer as sr
+from weld_sim import make_bags
+from weld_bags import rosbag2_mcap as rb
+from weld_sim import scene_renderer as sr
 
 ROOT = pathlib.Path(__file__).resolve().parents[4]
 BAGS = ROOT / 'bags'
@@ -94,7 +94,7 @@ def test_remaps_restamp_and_header_detection():
 
 def test_declared_defaults_match_config_file(ros_context, tmp_path):
     from rclpy.parameter import Parameter
-    from weld_perception.bag_player import BagPlayer
+    from weld_bags.bag_player import BagPlayer
     bag = _test_bag(tmp_path / 'p.mcap')
     player = BagPlayer(context=ros_context.context, parameter_overrides=[
         Parameter('bag', value=str(bag)), Parameter('delay', value=100.0)])
@@ -121,7 +121,7 @@ def test_plays_with_recorded_timing_qos_and_remap(spawn, ros_context, tmp_path):
     got, stamps, _ = _collect(ros_context, '/talk', String,
                               QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                                          durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    player = spawn('node:weld_perception/bag_player', bag, '--remap', '/chatter:=/talk',
+    player = spawn('node:weld_bags/bag_player', bag, '--remap', '/chatter:=/talk',
                    '--rate', '2.0', '--delay', '1.5')
     ros_context.spin_until(lambda: len(got) >= 10 or not player.alive(), timeout=40.0)
     assert [m.data for m in got] == [f'msg {i}' for i in range(10)], player.output()
@@ -149,7 +149,7 @@ def test_restamp_decompress_topic_selection_and_clock(spawn, ros_context, tmp_pa
                            qos_for(GROUND_TRUTH_SEAM))
     clocks, _, _ = _collect(ros_context, '/clock', Clock,
                             QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
-    player = spawn('node:weld_perception/bag_player', bag, '--topics',
+    player = spawn('node:weld_bags/bag_player', bag, '--topics',
                    '/camera/image_raw/compressed', '/ground_truth/seam', '--restamp',
                    '--decompress', '--clock', '50', '--loop', '--delay', '1.0')
     ok = ros_context.spin_until(lambda: (len(images) >= 2 and seams and clocks)
@@ -182,7 +182,7 @@ def test_truncated_bag_plays_what_is_intact(spawn, ros_context, tmp_path):
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(data[:len(data) // 2])
     assert full.exists()
-    player = spawn('node:weld_perception/bag_player', cut)
+    player = spawn('node:weld_bags/bag_player', cut)
     ros_context.spin_until(lambda: not player.alive(), timeout=30.0)
     assert player.stop() == 0
     out = player.output()
@@ -190,7 +190,7 @@ def test_truncated_bag_plays_what_is_intact(spawn, ros_context, tmp_path):
 
 
 def test_bad_paths_and_help():
-    exe = ROOT / 'ros2_ws' / 'install' / 'weld_perception' / 'lib' / 'weld_perception' / \
+    exe = ROOT / 'ros2_ws' / 'install' / 'weld_bags' / 'lib' / 'weld_bags' / \
         'bag_player'
     text = ROOT / 'README.md'
     run = subprocess.run([sys.executable, exe, text], capture_output=True, text=True,
@@ -215,7 +215,7 @@ def test_start_offset_skips_the_beginning(ros_context, tmp_path):
     """In-process: the node's schedule with start_offset drops what lies before it."""
     from rclpy.parameter import Parameter
     from std_msgs.msg import String
-    from weld_perception.bag_player import BagPlayer
+    from weld_bags.bag_player import BagPlayer
     bag = _test_bag(tmp_path / 'offset.mcap')
     got, _, _ = _collect(ros_context, '/chatter', String,
                          QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,

@@ -7,8 +7,8 @@ import dynamixel_sdk as sdk
 import pytest
 
 from weld_driver import control_table as ct
-from weld_driver import protocol2 as p2
-from weld_driver.servo_bus_sim import BusSim
+from weld_sim import protocol2 as p2
+from weld_sim.servo_bus_sim import BusSim
 
 
 def ask(bus, dxl_id, inst, params=b'', now=None):
@@ -154,7 +154,7 @@ def test_wire_speed_is_emulated(spawn, tmp_path):
     """At 9600 baud a 3-servo sync read takes its wire time (~80 ms); at 1 Mbps far less."""
     import pathlib
     link = tmp_path / 'slow'
-    proc = spawn('node:weld_driver/servo_bus_sim', '--link', link, '--baud', '9600',
+    proc = spawn('node:weld_sim/servo_bus_sim', '--link', link, '--baud', '9600',
                  name='slow_sim')
     deadline = time.monotonic() + 20
     while not pathlib.Path(link).exists() and time.monotonic() < deadline:
@@ -178,12 +178,12 @@ def test_control_from_the_command_line(bus_sim):
     import json
     import subprocess
     import sys
-    out = subprocess.run([sys.executable, '-m', 'weld_driver.sim_control', bus_sim.sock,
+    out = subprocess.run([sys.executable, '-m', 'weld_sim.sim_control', bus_sim.sock,
                           '{"op": "fault", "id": 2, "fault": "no_reply"}'],
                          capture_output=True, text=True, timeout=30)
     assert out.returncode == 0 and json.loads(out.stdout)['ok']
     assert bus_sim.control(op='state')['servos']['2']['fault'] == 'no_reply'
-    bad = subprocess.run([sys.executable, '-m', 'weld_driver.sim_control', bus_sim.sock,
+    bad = subprocess.run([sys.executable, '-m', 'weld_sim.sim_control', bus_sim.sock,
                           '{"op": "fault", "id": 9, "fault": "none"}'],
                          capture_output=True, text=True, timeout=30)
     assert bad.returncode == 1 and 'no servo with id 9' in bad.stdout
@@ -192,7 +192,7 @@ def test_control_from_the_command_line(bus_sim):
 def test_at_home_starts_the_servos_at_the_arm_home(spawn, tmp_path, arm):
     from weld_driver.servo_bus import ServoBus, joint_servos
     link = tmp_path / 'home'
-    proc = spawn('node:weld_driver/servo_bus_sim', '--link', link, '--at-home', name='home')
+    proc = spawn('node:weld_sim/servo_bus_sim', '--link', link, '--at-home', name='home')
     deadline = time.monotonic() + 20
     while not link.exists() and time.monotonic() < deadline:
         time.sleep(0.05)
