@@ -1,11 +1,16 @@
 """calibration: recover a known camera from synthetic views; the one calibration file."""
 
+import pathlib
+
 import cv2
 import numpy as np
 import pytest
+import yaml
 
-from weld_perception.calibration import (board_points, calibrate_checkerboard, plate_homography,
-                                         plate_pose, rectangle_scale, write_camera_info)
+from weld_perception.calibration import (OUTLIER_FLOOR_PX, board_points, calibrate_checkerboard,
+                                         calibration_report, corner_spacing, find_checkerboard,
+                                         plate_homography, plate_pose, rectangle_scale,
+                                         subpix_half_window, write_camera_info)
 from weld_perception.camera_model import (CameraModel, CameraModelError, load_calibration,
                                           load_camera_model, save_calibration)
 from weld_perception.errors import CalibrationError
@@ -15,12 +20,14 @@ D_TRUE = np.array([-0.12, 0.05, 0.0008, -0.0005, 0.0])
 SIZE = (640, 480)
 
 
-def render_board(rvec, tvec, cols=9, rows=6, square=0.025):
-    """Exact image of a checkerboard through K_TRUE/D_TRUE: each pixel's ray meets the board."""
-    w, h = SIZE
+def render_board(rvec, tvec, cols=9, rows=6, square=0.025, size=SIZE, k=K_TRUE, d=D_TRUE):
+    """Image of a checkerboard through k/d: each pixel's ray meets the board; the squares are
+    area-averaged over the pixel's footprint on the board (antialiased), so the corners are
+    exact to a few hundredths of a pixel."""
+    w, h = size
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
     norm = cv2.undistortPointsIter(np.column_stack([uu.ravel(), vv.ravel()]).reshape(-1, 1, 2),
-                                   K_TRUE, D_TRUE, None, None,
+                                   k, d, None, None,
                                    (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 20,
                                     1e-10)).reshape(-1, 2)
     rot, _ = cv2.Rodrigues(np.asarray(rvec, float))
@@ -28,33 +35,60 @@ def render_board(rvec, tvec, cols=9, rows=6, square=0.025):
     rays = np.column_stack([norm, np.ones(len(norm))])
     n = rot[:, 2]
     s = (n @ np.asarray(tvec, float)) / (rays @ n)
-    board = (rays * s[:, None] - np.asarray(tvec, float)) @ rot
-    i = np.floor(board[:, 0] / square + 1)
-    j = np.floor(board[:, 1] / square + 1)
-    inside = (i >= 0) & (i <= cols) & (j >= 0) & (j <= rows)
-    val = np.where(inside, np.where((i + j) % 2 == 0, 230, 25), 140)
-    img = val.reshape(h, w).astype(np.uint8)
-    return cv2.GaussianBlur(img, (3, 3), 0.6)
+    board = ((rays * s[:, None] - np.asarray(tvec, float)) @ rot)[:, :2].reshape(h, w, 2)
+    foot = np.sqrt(np.linalg.norm(np.gradient(board, axis=1), axis=2)
+                   * np.linalg.norm(np.gradient(board, axis=0), axis=2))   # [m] per pixel
+    # signed distance to the nearest grid line [m], its sign alternating square by square
+    sx = square / np.pi * np.arcsin(np.sin(np.pi * board[..., 0] / square))
+    sy = square / np.pi * np.arcsin(np.sin(np.pi * board[..., 1] / square))
+    shade = np.clip(sx / foot, -0.5, 0.5) * np.clip(sy / foot, -0.5, 0.5) * 4
+    i = board[..., 0] / square + 1
+    j = board[..., 1] / square + 1
+    inside = (i >= 0) & (i <= cols + 1) & (j >= 0) & (j <= rows + 1)
+    val = np.where(inside, 127.5 - 102.5 * shade, 140.0)
+    return cv2.GaussianBlur(np.clip(val, 0, 255).astype(np.uint8), (3, 3), 0.6)
 
 
-def test_checkerboard_recovers_the_camera(tmp_path):
-    rng = np.random.default_rng(1)
+def board_views(count=10, seed=1, **kw):
+    """count rendered views of the 9 x 6 board from random poses 0.35-0.5 m away."""
+    rng = np.random.default_rng(seed)
     views = []
-    for k in range(10):
+    for _ in range(count):
         rvec = rng.uniform(-0.35, 0.35, 3)
         tvec = np.array([-0.1 + rng.uniform(-0.03, 0.03), -0.07 + rng.uniform(-0.03, 0.03),
                          rng.uniform(0.35, 0.5)])
-        views.append(render_board(rvec, tvec))
+        views.append(render_board(rvec, tvec, **kw))
+    return views
+
+
+def add_reflection(image, corners, first, last, value=220.0, width_px=1.5, offset_px=3.0):
+    """A bright reflection streak along the board, from corner first to corner last, offset_px
+    beside the line through them (a glint on a printed board's laminate)."""
+    h, w = image.shape
+    vv, uu = np.mgrid[0:h, 0:w].astype(float)
+    p, q = corners[first], corners[last]
+    length = np.linalg.norm(q - p)
+    along = (q - p) / length
+    t = (uu - p[0]) * along[0] + (vv - p[1]) * along[1]
+    dist = -(uu - p[0]) * along[1] + (vv - p[1]) * along[0] - offset_px
+    glow = np.exp(-0.5 * (dist / width_px) ** 2) * ((t > -5) & (t < length + 5))
+    return np.clip(image + value * glow, 0, 255).astype(np.uint8)
+
+
+def test_checkerboard_recovers_the_camera(tmp_path):
+    views = board_views()
     result = calibrate_checkerboard(views, (9, 6), 0.025)
-    assert result.views_used >= 8
-    assert result.rms_px < 0.3
-    assert np.allclose(result.camera_matrix, K_TRUE, rtol=0.005, atol=2.5)
+    assert result.views_used >= 8 and result.views_dropped == ()
+    assert result.rms_px < 0.1
+    assert np.allclose(result.camera_matrix, K_TRUE, rtol=0.002, atol=1.0)
+    assert [v.status for v in result.views].count('used') == result.views_used
+    assert all(v.rms_px < 0.1 for v in result.views if v.status == 'used')
     # distortion: compare its effect at the image corner, not the raw coefficients
     corner = np.array([[[0.3, 0.2, 1.0]]])      # where the views put board corners
     a, _ = cv2.projectPoints(corner, np.zeros(3), np.zeros(3), K_TRUE, D_TRUE)
     b, _ = cv2.projectPoints(corner, np.zeros(3), np.zeros(3), result.camera_matrix,
                              result.distortion)
-    assert np.linalg.norm(a - b) < 3.0      # binary-rendered board: ~0.3 px corner noise
+    assert np.linalg.norm(a - b) < 1.0
     path = write_camera_info(tmp_path / 'info.yaml', result)
     ext = tmp_path / 'ext.yaml'
     ext.write_text('translation: [0.25, 0.0, 0.5]\nrotation: [0, -1, 0, -1, 0, 0, 0, 0, -1]\n')
@@ -127,3 +161,116 @@ def test_calibration_file_round_trip(tmp_path):
     from weld_perception.camera_model import config_dir
     with pytest.raises(CameraModelError, match='no extrinsics'):
         load_calibration(config_dir() / 'camera_info.yaml')
+
+
+# ---------------------------------------------------------------------------------------------
+# Checkerboard: window scaled to the corner spacing, per-view errors, outlier views dropped
+def test_a_view_with_a_reflection_streak_is_dropped_and_named():
+    views = board_views()
+    corners = find_checkerboard(views[3], (9, 6))
+    views[3] = add_reflection(views[3], corners, 19, 23)
+    names = [f'view{i:02d}.png' for i in range(len(views))]
+    result = calibrate_checkerboard(views, (9, 6), 0.025, names=names)
+    assert result.dropped_names == ['view03.png']
+    assert result.views_used == 9
+    record = result.views[3]
+    assert record.status == 'dropped' and record.dropped_rms_px > OUTLIER_FLOOR_PX
+    assert record.rms_px > 3 * max(v.rms_px for v in result.views if v.status == 'used')
+    assert np.allclose(result.camera_matrix, K_TRUE, rtol=0.002, atol=1.0)
+    # the same views with the outlier kept: the streak drags the camera
+    kept = calibrate_checkerboard(views, (9, 6), 0.025, names=names, outlier_factor=np.inf)
+    assert kept.views_dropped == ()
+    assert (np.abs(kept.camera_matrix - K_TRUE).max()
+            > 3 * np.abs(result.camera_matrix - K_TRUE).max())
+    report = calibration_report(result)
+    assert report['views_dropped'] == ['view03.png']
+    assert report['views'][3]['status'] == 'dropped'
+
+
+def test_refinement_window_follows_the_corner_spacing_on_small_images():
+    scale = 202 / 640
+    k_small = K_TRUE * [[scale], [scale], [1.0]]
+    size = (202, 151)
+    views = board_views(size=size, k=k_small, d=D_TRUE)
+    result = calibrate_checkerboard(views, (9, 6), 0.025)
+    big = calibrate_checkerboard(board_views(), (9, 6), 0.025)
+    for small_view, big_view in zip(result.views, big.views):
+        if small_view.status == 'used' and big_view.status == 'used':
+            assert small_view.half_window_px < big_view.half_window_px
+            assert small_view.half_window_px <= 0.5 * small_view.spacing_px
+    assert result.views_used >= 8
+    assert np.allclose(np.diag(result.camera_matrix)[:2], np.diag(k_small)[:2], rtol=0.005)
+    assert np.allclose(result.camera_matrix[:2, 2], k_small[:2, 2], atol=1.0)
+
+
+def test_corner_spacing_and_window():
+    corners = board_points((4, 3), 0.01)[:, :2] * 1000.0       # 10 px apart
+    corners[:, 0] *= 2.0                                          # 20 px along rows
+    assert corner_spacing(corners, (4, 3)) == pytest.approx(10.0)
+    assert subpix_half_window(10.0) == 3
+    assert subpix_half_window(1.0) == 2                           # never below 5 x 5
+
+
+@pytest.mark.parametrize('board, square, match', [
+    ((2, 6), 0.025, 'columns = 2'), ((9, -6), 0.025, 'rows = -6'),
+    ((9, 6), float('nan'), 'square size nan'), ((9, 6), -0.01, 'square size -0.01'),
+    ((9, 6), 0.0, 'square size 0.0')])
+def test_bad_board_is_refused_naming_the_value(board, square, match):
+    with pytest.raises(CalibrationError, match=match):
+        calibrate_checkerboard([np.zeros((48, 64), np.uint8)] * 3, board, square)
+
+
+def test_mixed_image_sizes_name_the_odd_files_and_the_majority():
+    images = [np.zeros((480, 640), np.uint8)] * 3 + [np.zeros((240, 320), np.uint8)]
+    names = ['a.png', 'b.png', 'c.png', 'd.png']
+    with pytest.raises(CalibrationError, match=r'3 of 4 are 640x480 px.*d\.png \(320x240\)'):
+        calibrate_checkerboard(images, (9, 6), 0.025, names=names)
+
+
+def test_camera_info_file_carries_the_per_view_errors(tmp_path):
+    views = board_views(count=5)
+    result = calibrate_checkerboard(views, (9, 6), 0.025, names=list('abcde'))
+    path = write_camera_info(tmp_path / 'info.yaml', result)
+    data = yaml.safe_load(path.read_text())
+    table = data['checkerboard_calibration']
+    assert [v['image'] for v in table['views']] == list('abcde')
+    assert table['rms_px'] == pytest.approx(result.rms_px, abs=1e-4)
+    assert load_camera_model(camera_info=path).width == 640
+
+
+# ---------------------------------------------------------------------------------------------
+# The real photographs (../shared/real_checkerboards, where it exists)
+SHARED = pathlib.Path(__file__).resolve().parents[4] / '..' / 'shared'
+REAL = SHARED / 'real_checkerboards'
+# The reference calibration of these 18 photos, from ../shared/real_checkerboards/README.md
+# (OpenCV tutorial procedure, 11x11 window, all views): fx, fy, cx, cy [px].
+REAL_REFERENCE = (972.9, 972.3, 349.8, 235.5)
+needs_real = pytest.mark.skipif(not REAL.is_dir(), reason=f'{REAL} is absent')
+
+
+def _real_views():
+    paths = sorted(REAL.glob('left*.jpg'))
+    return [cv2.imread(str(p)) for p in paths], [p.name for p in paths]
+
+
+@needs_real
+def test_real_photos_match_the_reference_calibration():
+    images, names = _real_views()
+    assert len(images) == 18
+    result = calibrate_checkerboard(images, (6, 5), 0.030, names=names)
+    fx, fy, cx, cy = REAL_REFERENCE
+    k = result.camera_matrix
+    assert abs(k[0, 2] - cx) <= 2.0 and abs(k[1, 2] - cy) <= 2.0
+    assert k[0, 0] == pytest.approx(fx, rel=0.005) and k[1, 1] == pytest.approx(fy, rel=0.005)
+    assert result.views_used >= 16 and result.rms_px < 0.2
+    assert len(result.views) == 18 and all(np.isfinite(v.rms_px) for v in result.views)
+
+
+@needs_real
+def test_real_photos_downscaled_to_202x151_keep_the_focal_length():
+    images, names = _real_views()
+    small = [cv2.resize(img, (202, 151), interpolation=cv2.INTER_AREA) for img in images]
+    result = calibrate_checkerboard(small, (6, 5), 0.030, names=names)
+    fx, fy, _, _ = REAL_REFERENCE
+    assert result.camera_matrix[0, 0] * 640 / 202 == pytest.approx(fx, rel=0.005)
+    assert result.camera_matrix[1, 1] * 480 / 151 == pytest.approx(fy, rel=0.005)

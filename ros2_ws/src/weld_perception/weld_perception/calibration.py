@@ -126,6 +126,43 @@ def rectangle_scale(image: np.ndarray, dx_m: float, dy_m: float, dz_m: float) ->
 
 # ---------------------------------------------------------------------------------------------
 # Checkerboard intrinsics
+#
+# The corner refinement window is sized from each view's own corner spacing: a fixed window is
+# too small on a large board (one corner caught on a reflection streak drags the whole
+# calibration) and too large on a small image (it reaches the neighbouring corners). Each
+# view's reprojection error is reported, and views far worse than the others are dropped one
+# at a time, by name, and the camera re-calibrated without them.
+WINDOW_FRACTION = 0.35        # [1] half-window of cornerSubPix / smallest corner spacing
+MIN_HALF_WINDOW_PX = 2        # [px] smallest half-window (a 5 x 5 px window)
+OUTLIER_FACTOR = 3.0          # [1] a view is an outlier above this x the median view RMS ...
+OUTLIER_FLOOR_PX = 0.3        # [px] ... and above this RMS
+MIN_VIEWS = 3                 # [1] views calibrateCamera needs; never drop below this
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+
+
+@dataclasses.dataclass(frozen=True)
+class ViewError:
+    """One checkerboard view: how it was refined and how well the calibration explains it."""
+
+    name: str                     # image file name, or 'image <index>'
+    status: str                   # 'used', 'dropped' (outlier) or 'not_found' (no board)
+    rms_px: float                 # [px] RMS reprojection error against the final intrinsics
+    #                               (dropped views: pose fitted by solvePnP); nan if not found
+    spacing_px: float             # [px] smallest distance between neighbouring corners
+    half_window_px: int           # [px] cornerSubPix half-window used (window 2 w + 1)
+    dropped_rms_px: float = float('nan')  # [px] its RMS in the calibration that dropped it
+
+    def to_dict(self) -> dict:
+        """Plain-type record for YAML/JSON (nan -> None)."""
+        def num(value: float) -> float | None:
+            return None if not np.isfinite(value) else round(float(value), 4)
+        record = {'image': self.name, 'status': self.status, 'rms_px': num(self.rms_px),
+                  'spacing_px': num(self.spacing_px), 'half_window_px': self.half_window_px}
+        if self.status == 'dropped':
+            record['dropped_rms_px'] = num(self.dropped_rms_px)
+        return record
+
+
 @dataclasses.dataclass(frozen=True)
 class IntrinsicsResult:
     """Intrinsics found from checkerboard views."""
@@ -134,9 +171,74 @@ class IntrinsicsResult:
     height: int                   # [px]
     camera_matrix: np.ndarray     # (3, 3) [px]
     distortion: np.ndarray        # (5,) plumb_bob k1 k2 p1 p2 k3
-    rms_px: float                 # [px] RMS reprojection error over all corners
-    views_used: int               # [1] images where the board was found
-    views_rejected: tuple[int, ...]   # indices of images where it was not
+    rms_px: float                 # [px] RMS reprojection error over all corners of used views
+    views_used: int               # [1] views in the final calibration
+    views_rejected: tuple[int, ...]   # indices of images where the board was not found
+    views_dropped: tuple[int, ...] = ()   # indices of outlier views dropped, in drop order
+    views: tuple[ViewError, ...] = ()     # one record per input image, input order
+    outlier_rule: str = ''        # the rule the dropped views failed, in words
+
+    @property
+    def dropped_names(self) -> list[str]:
+        """Names of the dropped outlier views, in drop order."""
+        return [self.views[i].name for i in self.views_dropped]
+
+    @property
+    def not_found_names(self) -> list[str]:
+        """Names of the views where the board was not found."""
+        return [self.views[i].name for i in self.views_rejected]
+
+
+def check_board(inner_corners: tuple[int, int], square_m: float) -> None:
+    """Refuse an impossible board: fewer than 3 inner corners a side, or a bad square size.
+
+    :param inner_corners: (columns, rows) of inner corners [1]
+    :param square_m: side of one square [m]
+    :raises CalibrationError: naming the bad value
+    """
+    cols, rows = inner_corners
+    for name, value in (('columns', cols), ('rows', rows)):
+        if isinstance(value, bool) or int(value) != value or value < 3:
+            raise CalibrationError(f'checkerboard inner {name} = {value!r}: need a whole '
+                                   'number >= 3 (count the inner corners, not the squares)')
+    if not isinstance(square_m, (int, float)) or not np.isfinite(square_m) or square_m <= 0:
+        raise CalibrationError(f'square size {square_m!r} m must be a positive finite length')
+
+
+def corner_spacing(corners: np.ndarray, inner_corners: tuple[int, int]) -> float:
+    """[px] smallest distance between neighbouring corners (along rows and columns) of a view.
+
+    :param corners: (cols * rows, 2) [px] corners row by row as OpenCV finds them
+    """
+    cols, rows = inner_corners
+    grid = np.asarray(corners, float).reshape(rows, cols, 2)
+    along = np.linalg.norm(np.diff(grid, axis=1), axis=2)
+    across = np.linalg.norm(np.diff(grid, axis=0), axis=2)
+    return float(min(along.min(), across.min()))
+
+
+def subpix_half_window(spacing_px: float) -> int:
+    """[px] cornerSubPix half-window for corners spacing_px apart (module constants)."""
+    return max(MIN_HALF_WINDOW_PX, int(WINDOW_FRACTION * spacing_px))
+
+
+def detect_checkerboard(image: np.ndarray, inner_corners: tuple[int, int]
+                        ) -> tuple[np.ndarray, float, int] | None:
+    """Sub-pixel corners of a checkerboard with a window scaled to the view's corner spacing.
+
+    :param inner_corners: (columns, rows) of inner corners, e.g. (9, 6)
+    :return: (corners (N, 2) [px], corner spacing [px], half-window [px]), or None when the
+        board is not seen
+    """
+    gray = _gray(image)
+    found, corners = cv2.findChessboardCorners(
+        gray, inner_corners, cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+    if not found:
+        return None
+    spacing = corner_spacing(corners.reshape(-1, 2), inner_corners)
+    half = subpix_half_window(spacing)
+    corners = cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), _SUBPIX_CRITERIA)
+    return corners.reshape(-1, 2), spacing, half
 
 
 def find_checkerboard(image: np.ndarray, inner_corners: tuple[int, int]) -> np.ndarray | None:
@@ -144,14 +246,8 @@ def find_checkerboard(image: np.ndarray, inner_corners: tuple[int, int]) -> np.n
 
     :param inner_corners: (columns, rows) of inner corners, e.g. (9, 6)
     """
-    gray = _gray(image)
-    found, corners = cv2.findChessboardCorners(
-        gray, inner_corners, cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
-    if not found:
-        return None
-    corners = cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1),
-                               (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4))
-    return corners.reshape(-1, 2)
+    found = detect_checkerboard(image, inner_corners)
+    return None if found is None else found[0]
 
 
 def board_points(inner_corners: tuple[int, int], square_m: float) -> np.ndarray:
@@ -161,37 +257,115 @@ def board_points(inner_corners: tuple[int, int], square_m: float) -> np.ndarray:
     return np.column_stack([grid, np.zeros(len(grid))]).astype(np.float32)
 
 
+def _view_rms(obj: np.ndarray, img: np.ndarray, rvec: np.ndarray, tvec: np.ndarray,
+              k: np.ndarray, dist: np.ndarray) -> float:
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, k, dist)
+    return float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img.reshape(-1, 2)) ** 2,
+                                        axis=1))))
+
+
+def check_image_sizes(images: Sequence[np.ndarray], names: Sequence[str]) -> tuple[int, int]:
+    """(width, height) [px] shared by all images; refuse mixed sizes naming the odd files.
+
+    :raises CalibrationError: the images are not all one size (names the majority size and
+        every file of another size)
+    """
+    sizes = [tuple(np.shape(img)[:2]) for img in images]
+    counts: dict[tuple, int] = {}
+    for size in sizes:
+        counts[size] = counts.get(size, 0) + 1
+    majority = max(counts, key=lambda s: (counts[s], s))
+    odd = [f'{name} ({size[1]}x{size[0]})' for name, size in zip(names, sizes)
+           if size != majority]
+    if odd:
+        raise CalibrationError(
+            f'images differ in size: {counts[majority]} of {len(sizes)} are '
+            f'{majority[1]}x{majority[0]} px, these are not: {", ".join(odd)}; calibrate one '
+            'camera resolution at a time')
+    return int(majority[1]), int(majority[0])
+
+
 def calibrate_checkerboard(images: Sequence[np.ndarray], inner_corners: tuple[int, int],
-                           square_m: float) -> IntrinsicsResult:
+                           square_m: float, names: Sequence[str] | None = None,
+                           outlier_factor: float = OUTLIER_FACTOR,
+                           outlier_floor_px: float = OUTLIER_FLOOR_PX,
+                           progress: bool = False) -> IntrinsicsResult:
     """Intrinsics and plumb_bob distortion from checkerboard images (OpenCV calibrateCamera).
 
+    Corners are refined with a window scaled to each view's corner spacing; then, while the
+    worst view's RMS reprojection error exceeds max(outlier_factor x median view RMS,
+    outlier_floor_px) and more than 3 views remain, that view is dropped and the camera
+    calibrated again.
+
     :param images: at least 3 views of the board (mono or BGR), all the same size
-    :param inner_corners: (columns, rows) of inner corners
+    :param inner_corners: (columns, rows) of inner corners, each >= 3
     :param square_m: side of one square [m]
-    :raises CalibrationError: sizes differ, or the board was found in fewer than 3 images
+    :param names: one name per image for the messages and the per-view table (file names)
+    :param outlier_factor: [1] times the median view RMS above which a view is an outlier
+    :param outlier_floor_px: [px] a view at or under this RMS is never an outlier
+    :param progress: show a tqdm progress bar on stderr (corner search, re-calibrations)
+    :raises CalibrationError: bad board, sizes differ, or the board was found in fewer than 3
+        images
     """
-    if square_m <= 0:
-        raise CalibrationError(f'square size {square_m!r} m must be positive')
-    sizes = {np.shape(img)[:2] for img in images}
-    if len(sizes) != 1:
-        raise CalibrationError(f'images differ in size: {sorted(sizes)}')
-    height, width = sizes.pop()
+    check_board(inner_corners, square_m)
+    if len(images) == 0:
+        raise CalibrationError('no checkerboard images given')
+    names = [f'image {i}' for i in range(len(images))] if names is None else list(names)
+    if len(names) != len(images):
+        raise CalibrationError(f'{len(names)} names for {len(images)} images')
+    width, height = check_image_sizes(images, names)
     obj = board_points(inner_corners, square_m)
-    obj_points, img_points, rejected = [], [], []
-    for index, image in enumerate(images):
-        corners = find_checkerboard(image, inner_corners)
-        if corners is None:
-            rejected.append(index)
+    found: dict[int, tuple[np.ndarray, float, int]] = {}
+    from tqdm import tqdm                        # a dependency; imported where it is used
+    for index, image in enumerate(tqdm(images, desc='checkerboard corners', unit='view',
+                                       disable=not progress, leave=False)):
+        view = detect_checkerboard(image, inner_corners)
+        if view is not None:
+            found[index] = view
+    if len(found) < MIN_VIEWS:
+        raise CalibrationError(f'checkerboard {inner_corners} found in {len(found)} of '
+                               f'{len(images)} images; need at least {MIN_VIEWS}')
+    used = sorted(found)
+    dropped: list[int] = []
+    dropped_rms: dict[int, float] = {}
+    bar = tqdm(desc='calibrating', unit='round', disable=not progress, leave=False)
+    while True:
+        obj_points = [obj] * len(used)
+        img_points = [found[i][0].astype(np.float32).reshape(-1, 1, 2) for i in used]
+        rms, k, dist, rvecs, tvecs = cv2.calibrateCamera(obj_points, img_points,
+                                                         (width, height), None, None)
+        bar.update()
+        errors = np.array([_view_rms(obj, found[i][0], r, t, k, dist)
+                           for i, r, t in zip(used, rvecs, tvecs)])
+        limit = max(outlier_factor * float(np.median(errors)), outlier_floor_px)
+        worst = int(np.argmax(errors))
+        if errors[worst] <= limit or len(used) <= MIN_VIEWS:
+            break
+        dropped.append(used[worst])
+        dropped_rms[used[worst]] = float(errors[worst])
+        used = used[:worst] + used[worst + 1:]
+    bar.close()
+    final = dict(zip(used, errors))
+    records = []
+    for index, name in enumerate(names):
+        if index not in found:
+            records.append(ViewError(name, 'not_found', float('nan'), float('nan'), 0))
             continue
-        obj_points.append(obj)
-        img_points.append(corners.astype(np.float32).reshape(-1, 1, 2))
-    if len(obj_points) < 3:
-        raise CalibrationError(f'checkerboard {inner_corners} found in {len(obj_points)} of '
-                               f'{len(images)} images; need at least 3')
-    rms, k, dist, _, _ = cv2.calibrateCamera(obj_points, img_points, (width, height), None, None)
+        corners, spacing, half = found[index]
+        if index in final:
+            records.append(ViewError(name, 'used', float(final[index]), spacing, half))
+            continue
+        ok, rvec, tvec = cv2.solvePnP(obj, corners.astype(np.float64), k, dist)
+        err = _view_rms(obj, corners, rvec, tvec, k, dist) if ok else float('nan')
+        records.append(ViewError(name, 'dropped', err, spacing, half, dropped_rms[index]))
+    rule = (f'view RMS > max({outlier_factor:g} x median view RMS, {outlier_floor_px:g} px), '
+            'worst first, re-calibrated after each')
     return IntrinsicsResult(width=width, height=height, camera_matrix=k,
                             distortion=dist.ravel()[:5], rms_px=float(rms),
-                            views_used=len(obj_points), views_rejected=tuple(rejected))
+                            views_used=len(used),
+                            views_rejected=tuple(i for i in range(len(images)) if i not in found),
+                            views_dropped=tuple(dropped), views=tuple(records),
+                            outlier_rule=rule)
 
 
 def camera_info_dict(width: int, height: int, camera_matrix: np.ndarray,
@@ -211,14 +385,29 @@ def camera_info_dict(width: int, height: int, camera_matrix: np.ndarray,
     }
 
 
+def calibration_report(result: IntrinsicsResult) -> dict:
+    """The per-view record of a checkerboard calibration (plain types, for YAML and JSON)."""
+    return {'rms_px': round(result.rms_px, 4), 'views_used': result.views_used,
+            'views_dropped': result.dropped_names, 'views_not_found': result.not_found_names,
+            'outlier_rule': result.outlier_rule,
+            'views': [v.to_dict() for v in result.views]}
+
+
 def write_camera_info(path: str | os.PathLike, result: IntrinsicsResult,
                       camera_name: str = 'weld_camera') -> pathlib.Path:
-    """Write intrinsics as a ROS camera_info YAML; return the path."""
+    """Write intrinsics as a ROS camera_info YAML; return the path.
+
+    The per-view errors go into a ``checkerboard_calibration`` mapping (tools that read
+    camera_info ignore the extra key, as they do ``extrinsics``) and the header comment.
+    """
     path = pathlib.Path(path)
     data = camera_info_dict(result.width, result.height, result.camera_matrix,
                             result.distortion, camera_name)
+    data['checkerboard_calibration'] = calibration_report(result)
+    dropped = ', '.join(result.dropped_names) or 'none'
     path.write_text(f'# checkerboard calibration: {result.views_used} views, RMS reprojection '
-                    f'error {result.rms_px:.3f} px\n' + yaml.safe_dump(data, sort_keys=False))
+                    f'error {result.rms_px:.3f} px; dropped as outliers: {dropped}\n'
+                    + yaml.safe_dump(data, sort_keys=False))
     return path
 
 
