@@ -1,5 +1,8 @@
-"""calibration: recover a known camera from synthetic views; the one calibration file."""
+"""calibration: recover a known camera from synthetic views and real photos (where
+../shared exists); weld-seam calibrate checkerboard; the one calibration file."""
 
+import json
+import os
 import pathlib
 
 import cv2
@@ -14,6 +17,7 @@ from weld_perception.calibration import (OUTLIER_FLOOR_PX, board_points, calibra
 from weld_perception.camera_model import (CameraModel, CameraModelError, load_calibration,
                                           load_camera_model, save_calibration)
 from weld_perception.errors import CalibrationError
+from weld_perception.seam_cli import main
 
 K_TRUE = np.array([[620.0, 0, 322.0], [0, 615.0, 238.0], [0, 0, 1]])
 D_TRUE = np.array([-0.12, 0.05, 0.0008, -0.0005, 0.0])
@@ -274,3 +278,123 @@ def test_real_photos_downscaled_to_202x151_keep_the_focal_length():
     fx, fy, _, _ = REAL_REFERENCE
     assert result.camera_matrix[0, 0] * 640 / 202 == pytest.approx(fx, rel=0.005)
     assert result.camera_matrix[1, 1] * 480 / 151 == pytest.approx(fy, rel=0.005)
+
+
+# ---------------------------------------------------------------------------------------------
+# weld-seam calibrate checkerboard
+def run_cli(capsys, *argv):
+    """(exit code, stdout, stderr) of weld-seam argv; argparse's exit is caught."""
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture(scope='module')
+def views_dir(tmp_path_factory):
+    """Ten rendered 640x480 views of a 9 x 6 board (25 mm), view03.png with a reflection."""
+    folder = tmp_path_factory.mktemp('views')
+    views = board_views()
+    views[3] = add_reflection(views[3], find_checkerboard(views[3], (9, 6)), 19, 23)
+    paths = []
+    for i, view in enumerate(views):
+        path = folder / f'view{i:02d}.png'
+        cv2.imwrite(str(path), view)
+        paths.append(str(path))
+    return paths
+
+
+def test_checkerboard_prints_the_per_view_table_and_names_the_dropped_view(
+        views_dir, tmp_path, capsys):
+    out_file = tmp_path / 'info.yaml'
+    code, out, err = run_cli(capsys, 'calibrate', 'checkerboard', *views_dir, '--cols', '9',
+                         '--rows', '6', '--square-mm', '25', '--out', str(out_file))
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0].split() == ['image', 'status', 'RMS', 'px', 'spacing', 'px', 'window', 'px']
+    row = next(line for line in lines if 'view03.png' in line)
+    assert 'dropped' in row and 'was' in row
+    assert 'dropped: ' + views_dir[3] in out
+    data = yaml.safe_load(out_file.read_text())
+    table = data['checkerboard_calibration']
+    assert table['views_dropped'] == [views_dir[3]]
+    assert len(table['views']) == 10 and table['views_used'] == 9
+    assert data['camera_matrix']['data'][0] == pytest.approx(620.0, rel=0.005)
+    code, out, _ = run_cli(capsys, 'calibrate', 'checkerboard', *views_dir, '--cols', '9',
+                       '--rows', '6', '--square-mm', '25', '--out', str(out_file), '--json')
+    record = json.loads(out)
+    assert record['views_dropped'] == [views_dir[3]]
+    assert [v['status'] for v in record['views']].count('used') == 9
+
+
+@pytest.mark.parametrize('option, value, message', [
+    ('--square-mm', 'nan', "argument --square-mm: 'nan' mm"),
+    ('--square-mm', '-25', "argument --square-mm: '-25' mm"),
+    ('--square-mm', '0', "argument --square-mm: '0' mm"),
+    ('--cols', '2', 'argument --cols: 2 inner corners: need at least 3'),
+    ('--rows', '-6', 'argument --rows: -6 inner corners'),
+    ('--cols', 'nine', "argument --cols: 'nine' is not a whole number")])
+def test_bad_board_options_are_refused_naming_the_value(views_dir, tmp_path, capsys, option,
+                                                        value, message):
+    argv = {'--cols': '9', '--rows': '6', '--square-mm': '25'}
+    argv[option] = value
+    code, out, err = run_cli(capsys, 'calibrate', 'checkerboard', *views_dir[:3],
+                         *[x for kv in argv.items() for x in kv], '--out',
+                         str(tmp_path / 'info.yaml'))
+    assert code == 2 and message in err and 'Traceback' not in err
+    assert not (tmp_path / 'info.yaml').exists()
+
+
+def test_output_folder_is_checked_before_any_work(views_dir, tmp_path, capsys):
+    missing = tmp_path / 'no' / 'info.yaml'
+    code, out, err = run_cli(capsys, 'calibrate', 'checkerboard', *views_dir, '--cols', '9',
+                         '--rows', '6', '--square-mm', '25', '--out', str(missing))
+    assert code == 2 and f'folder {missing.parent} does not exist' in err and out == ''
+    locked = tmp_path / 'locked'
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip('running as a user who can write anywhere (root)')
+        code, _, err = run_cli(capsys, 'calibrate', 'checkerboard', *views_dir, '--cols', '9',
+                           '--rows', '6', '--square-mm', '25', '--out',
+                           str(locked / 'info.yaml'))
+        assert code == 2 and 'cannot write there' in err
+    finally:
+        locked.chmod(0o700)
+
+
+def test_mixed_sizes_and_unreadable_images_are_named(views_dir, tmp_path, capsys):
+    odd = tmp_path / 'odd.png'
+    cv2.imwrite(str(odd), np.zeros((240, 320), np.uint8))
+    code, _, err = run_cli(capsys, 'calibrate', 'checkerboard', *views_dir[:4], str(odd), '--cols',
+                       '9', '--rows', '6', '--square-mm', '25', '--out',
+                       str(tmp_path / 'info.yaml'))
+    assert code == 2 and '4 of 5 are 640x480 px' in err and f'{odd} (320x240)' in err
+    junk = tmp_path / 'junk.png'
+    junk.write_bytes(b'not an image')
+    code, _, err = run_cli(capsys, 'calibrate', 'checkerboard', *views_dir[:3], str(junk),
+                       str(tmp_path / 'gone.png'), '--cols', '9', '--rows', '6',
+                       '--square-mm', '25', '--out', str(tmp_path / 'info.yaml'))
+    assert code == 2 and 'cannot read 2 of 5 images' in err
+    assert f'{junk} (not an image OpenCV reads)' in err and 'gone.png (no such file)' in err
+
+
+def test_help_describes_the_outlier_rule(capsys):
+    code, out, _ = run_cli(capsys, 'calibrate', 'checkerboard', '--help')
+    assert code == 0 and 'median view RMS' in out and '--square-mm' in out
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason=f'{REAL} is absent')
+def test_real_photos_through_the_command(tmp_path, capsys):
+    photos = sorted(str(p) for p in REAL.glob('left*.jpg'))
+    code, out, err = run_cli(capsys, 'calibrate', 'checkerboard', *photos, '--cols', '6', '--rows',
+                         '5', '--square-mm', '30', '--out', str(tmp_path / 'info.yaml'),
+                         '--json')
+    assert code == 0, err
+    record = json.loads(out)
+    k = np.array(record['camera_matrix'])
+    assert abs(k[0, 2] - 349.8) <= 2.0 and abs(k[1, 2] - 235.5) <= 2.0   # shared README
+    assert len(record['views']) == 18

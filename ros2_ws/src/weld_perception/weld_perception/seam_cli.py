@@ -104,14 +104,101 @@ def rectangle_command(args) -> int:
     return 0
 
 
+def inner_corner_count(text: str) -> int:
+    """argparse type: a checkerboard's inner corners along one side, a whole number >= 3."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
+    if value < 3:
+        raise argparse.ArgumentTypeError(
+            f'{value} inner corners: need at least 3 (count the inner corners, where four '
+            'squares meet, not the squares)')
+    return value
+
+
+def positive_mm(text: str) -> float:
+    """argparse type: a length [mm] that is a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f'{text!r} mm: need a positive finite length')
+    return value
+
+
+def check_output_path(out: str) -> None:
+    """Refuse an output file that cannot be written, before any work is done.
+
+    :raises PerceptionError: the folder is missing or not writable, or out is a folder
+    """
+    path = pathlib.Path(out)
+    folder = path.parent if str(path.parent) else pathlib.Path('.')
+    if path.is_dir():
+        raise PerceptionError(f'--out {out}: is a folder; give the camera_info YAML file name')
+    if not folder.is_dir():
+        raise PerceptionError(f'--out {out}: folder {folder} does not exist')
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists()
+                                                    and not os.access(path, os.W_OK)):
+        raise PerceptionError(f'--out {out}: cannot write there (permission denied)')
+
+
+def read_images(paths: list[str], progress: bool) -> list[np.ndarray]:
+    """All images, or PerceptionError naming every file that cannot be read."""
+    images, bad = [], []
+    for path in tqdm(paths, desc='reading images', unit='image', disable=not progress,
+                     leave=False):
+        if not os.path.isfile(path):
+            bad.append(f'{path} (no such file)')
+            continue
+        image = cv2.imread(path, cv2.IMREAD_COLOR)
+        if image is None:
+            bad.append(f'{path} (not an image OpenCV reads)')
+        images.append(image)
+    if bad:
+        raise PerceptionError(f'cannot read {len(bad)} of {len(paths)} images: '
+                              f'{", ".join(bad)}')
+    return images
+
+
+def checkerboard_table(result, out: str) -> str:
+    """The per-view table and summary the checkerboard command prints."""
+    width = max([len('image')] + [len(v.name) for v in result.views])
+    lines = [f'{"image":<{width}}  {"status":<9}  {"RMS px":>7}  {"spacing px":>10}  '
+             f'{"window px":>9}']
+    for v in result.views:
+        rms = '-' if not np.isfinite(v.rms_px) else f'{v.rms_px:.3f}'
+        spacing = '-' if not np.isfinite(v.spacing_px) else f'{v.spacing_px:.1f}'
+        window = '-' if v.status == 'not_found' else str(2 * v.half_window_px + 1)
+        note = (f'  (was {v.dropped_rms_px:.3f} px when dropped)' if v.status == 'dropped'
+                else '')
+        lines.append(f'{v.name:<{width}}  {v.status:<9}  {rms:>7}  {spacing:>10}  '
+                     f'{window:>9}{note}')
+    k = result.camera_matrix
+    lines += [f'{result.views_used} of {len(result.views)} views used, RMS '
+              f'{result.rms_px:.3f} px; dropped: {", ".join(result.dropped_names) or "none"}'
+              f' (rule: {result.outlier_rule}); board not found: '
+              f'{", ".join(result.not_found_names) or "none"}',
+              f'fx {k[0, 0]:.1f} fy {k[1, 1]:.1f} cx {k[0, 2]:.1f} cy {k[1, 2]:.1f} px, '
+              f'{result.width}x{result.height}; written to {out}']
+    return '\n'.join(lines)
+
+
 def checkerboard_command(args) -> int:
-    images = [read_image(p) for p in args.images]
-    result = calibrate_checkerboard(images, (args.cols, args.rows), args.square_mm / 1e3)
+    check_output_path(args.out)
+    progress = sys.stderr.isatty()
+    images = read_images(args.images, progress)
+    result = calibrate_checkerboard(images, (args.cols, args.rows), args.square_mm / 1e3,
+                                    names=args.images, progress=progress)
     write_camera_info(args.out, result, args.camera_name)
-    print(json.dumps({'out': args.out, 'rms_px': result.rms_px, 'views_used': result.views_used,
-                      'views_rejected': [args.images[i] for i in result.views_rejected],
-                      'camera_matrix': result.camera_matrix.round(3).tolist(),
-                      'distortion': result.distortion.round(5).tolist()}))
+    if args.json:
+        record = {'out': args.out, 'camera_matrix': result.camera_matrix.round(3).tolist(),
+                  'distortion': result.distortion.round(5).tolist()}
+        record.update(calibration_report(result))
+        print(json.dumps(record))
+    else:
+        print(checkerboard_table(result, args.out))
     return 0
 
 
@@ -167,13 +254,26 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument('--dz-mm', type=float, required=True,
                    help='distance from the camera to the rectangle [mm]')
     r.set_defaults(func=rectangle_command)
-    k = c.add_parser('checkerboard', help='intrinsics and distortion from checkerboard images')
-    k.add_argument('images', nargs='+')
-    k.add_argument('--cols', type=int, required=True, help='inner corners per row')
-    k.add_argument('--rows', type=int, required=True, help='inner corners per column')
-    k.add_argument('--square-mm', type=float, required=True, help='square side [mm]')
-    k.add_argument('--out', required=True, help='camera_info YAML to write')
-    k.add_argument('--camera-name', default='weld_camera')
+    k = c.add_parser(
+        'checkerboard', help='intrinsics and distortion from checkerboard images',
+        description='Intrinsics and plumb_bob distortion from views of a flat checkerboard. '
+        "Corners are refined with a window scaled to each view's corner spacing; each view's "
+        'reprojection error is printed and written into the output; a view whose RMS is above '
+        'max(3 x the median view RMS, 0.3 px) is dropped (worst first, by name) and the camera '
+        'calibrated again. All images must have one size.')
+    k.add_argument('images', nargs='+', metavar='IMAGE', help='checkerboard views, one size')
+    k.add_argument('--cols', type=inner_corner_count, required=True,
+                   help='inner corners per row (where four squares meet; >= 3)')
+    k.add_argument('--rows', type=inner_corner_count, required=True,
+                   help='inner corners per column (>= 3)')
+    k.add_argument('--square-mm', type=positive_mm, required=True,
+                   help='side of one square [mm], > 0')
+    k.add_argument('--out', required=True, metavar='INFO.yaml',
+                   help='camera_info YAML to write (its folder must exist); also holds the '
+                        'per-view errors under checkerboard_calibration')
+    k.add_argument('--camera-name', default='weld_camera', help='camera_name in the file')
+    k.add_argument('--json', action='store_true',
+                   help='print one JSON object (intrinsics, per-view errors) instead of the table')
     k.set_defaults(func=checkerboard_command)
     p = c.add_parser('plate', help='camera pose over base_link from reference points on the '
                      'plate; writes the calibration file')
