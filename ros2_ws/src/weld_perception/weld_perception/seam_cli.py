@@ -13,15 +13,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
 import sys
 
 import cv2
 import numpy as np
 import yaml
+from tqdm import tqdm
 
-from weld_perception.calibration import (calibrate_checkerboard, plate_pose, rectangle_scale,
-                                         write_camera_info)
+from weld_perception.calibration import (calibrate_checkerboard, calibration_report, plate_pose,
+                                         rectangle_scale, write_camera_info)
 from weld_perception.camera_model import (CameraModel, CameraModelError, load_calibration,
                                           load_camera_model, save_calibration)
 from weld_perception.errors import PerceptionError
