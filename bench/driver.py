@@ -35,8 +35,8 @@ sys.path.insert(0, str(ROOT / 'ros2_ws' / 'src' / 'weld_driver'))
 
 from weld_kinematics.arm_model import load_arm  # noqa: E402
 
-from weld_driver import executor as ex  # noqa: E402
-from weld_driver import torch as tc  # noqa: E402
+from weld_driver import plan_executor as ex  # noqa: E402
+from weld_driver import torch  # noqa: E402
 from weld_driver.control_loop import ControlLoop  # noqa: E402
 from weld_driver.servo_bus import ServoBus, joint_servos  # noqa: E402
 from weld_sim.sim_control import request  # noqa: E402
@@ -103,7 +103,7 @@ class Rig:
     def __init__(self, arm, sim, latency_ms, retries):
         self.sim = sim
         self.bus = open_bus(arm, sim, latency_ms, retries)
-        self.torch = tc.Torch(tc.SimRelayBackend(), 0.1, 0.1)
+        self.torch = torch.Torch(torch.SimRelayBackend(), 0.1, 0.1)
         self.torch.set_points(0.12, 21.0)
         self.executor = ex.Executor(arm, ex.ExecutorParams(
             following_error_limit=float(PARAMS['following_error_limit']),

@@ -28,7 +28,7 @@ def plan_arrays():
 @pytest.fixture
 def make_plan(arm):
     """make_plan(duration=3.0, stamp=(1, 0), start=None) -> executor.Plan."""
-    from weld_driver.executor import plan_from_arrays
+    from weld_driver.plan_executor import plan_from_arrays
 
     def make(duration: float = 3.0, stamp=(1, 0), start=None, velocities=False):
         t, q, on, ws, we, off = weld_plan_arrays(arm, duration, start=start)

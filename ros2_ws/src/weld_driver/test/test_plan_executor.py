@@ -6,8 +6,8 @@ import time
 import numpy as np
 import pytest
 
-from weld_driver import executor as ex
-from weld_driver import torch as tc
+from weld_driver import plan_executor as ex
+from weld_driver import torch
 from weld_driver.control_loop import ControlLoop
 from weld_driver.errors import PlanError
 from weld_driver.servo_bus import ServoBus, joint_servos
@@ -185,6 +185,25 @@ def test_bus_fault_aborts_and_torque_off_without_hold(arm, make_plan):
     assert e.step(cmds[-1][0] + 0.01, None, bus_fault='servo 3: other').reason == cmd.reason
 
 
+def test_a_fault_while_idle_after_done_latches_nothing(arm, make_plan):
+    """A late period or a failed read after DONE has nothing to stop: the state stays DONE."""
+    e = ex.Executor(arm, ex.ExecutorParams(auto_start=True))
+    plan = make_plan()
+    e.offer_plan(plan)
+    cmds = run(e, plan.positions[0], until=lambda c: c.state == ex.DONE)
+    now, last = cmds[-1][0], cmds[-1][1]
+    assert last.state == ex.DONE and not e.busy
+    e.abort('watchdog: control loop stalled for 180 ms')        # the supervisor, idle
+    cmd = e.step(now + 0.3, last.goal, bus_fault='servo 2: There is no status packet!')
+    assert cmd.state == ex.DONE and not cmd.fault and np.allclose(cmd.goal, last.goal)
+    assert e.step(now + 0.305, last.goal).state == ex.DONE
+    # a start that is requested while the bus fails is refused with the reason
+    e.offer_plan(make_plan(stamp=(2, 0), start=last.goal))
+    assert e.request_start()[0] and e.busy
+    cmd = e.step(now + 0.31, None, bus_fault='servo 2: There is no status packet!')
+    assert cmd.state == ex.ABORTED and 'servo 2' in cmd.reason
+
+
 def test_measured_outside_limits_refuses_to_start(arm, make_plan):
     e = ex.Executor(arm, ex.ExecutorParams(auto_start=True))
     e.offer_plan(make_plan())
@@ -211,8 +230,8 @@ class Rig:
         self.bus = ServoBus(joint_servos(arm), bus_sim.port, latency_timer_ms=16.0, retries=1)
         assert self.bus.open().ok
         assert self.bus.configure(arm.max_velocities * 1.25, arm.max_accelerations * 4).ok
-        self.backend = tc.SimRelayBackend()
-        self.torch = tc.Torch(self.backend, 0.1, 0.1)
+        self.backend = torch.SimRelayBackend()
+        self.torch = torch.Torch(self.backend, 0.1, 0.1)
         self.torch.set_points(0.1, 20.0)
         self.executor = ex.Executor(arm, ex.ExecutorParams(auto_start=True, **params))
         self.logs = []
@@ -273,7 +292,7 @@ def test_servo_faults_turn_the_arc_off_then_hold(rig, make_plan, fault, dxl_id, 
     latency = rig.arc_off_after(t_fault)
     assert rig.wait(lambda: rig.executor.state == ex.ABORTED)
     assert words in rig.executor.reason, rig.executor.reason
-    assert rig.torch.snapshot().state == tc.FAULT
+    assert rig.torch.snapshot().state == torch.FAULT
     # arc first: the trigger opened before the abort was logged and before any hold write
     assert any(lvl == 'error' and 'arc off' in text for lvl, text in rig.logs)
     print(f'{fault}: fault -> arc off {latency * 1000:.1f} ms')
@@ -301,7 +320,7 @@ def test_a_torch_fault_mid_weld_aborts_the_plan(rig, make_plan):
     rig.weld_until_arc(make_plan)
 
     def unplugged(relay, on):
-        raise tc.TorchError('relay board unplugged')
+        raise torch.TorchError('relay board unplugged')
     rig.backend.set = unplugged
     rig.torch.update(time.monotonic(), True, False)      # the next switch fails
     assert rig.wait(lambda: rig.executor.state == ex.ABORTED)

@@ -19,10 +19,10 @@ from typing import Callable
 
 import numpy as np
 
-from weld_driver import executor as ex
-from weld_driver.executor import Command, Executor
+from weld_driver import plan_executor as ex
+from weld_driver.plan_executor import Command, Executor
 from weld_driver.servo_bus import BusReading, ServoBus
-from weld_driver.torch import FAULT, Torch, TorchSnapshot
+from weld_driver.torch import FAULT, IDLE, Torch, TorchSnapshot
 
 
 @dataclasses.dataclass
@@ -90,6 +90,8 @@ class ControlLoop:
         self._last_fault = ''
         self._plan_stamp = (0, 0)
         self.supervisor_fault = ''
+        self.idle_stalls = 0          # stalls seen while idle (no fault: nothing to stop)
+        self._idle_stall = False
         self.nice = -10
         # not real-time: dynamixel_sdk spins on the port while it waits for a reply, and a
         # spinning real-time thread starves the process that should answer (tried: worse)
@@ -116,13 +118,21 @@ class ControlLoop:
         if self._thread is not None and late > timeout:
             why = (f'watchdog: control loop stalled for {late * 1000:.0f} ms '
                    f'(limit {timeout * 1000:.0f} ms)')
-            self.torch.fault(why)
-            self.executor.abort(why)
-            if why != self.supervisor_fault:
-                self.log('error', why)
-            self.supervisor_fault = why
-            return why
+            torch = self.torch.snapshot()
+            if self.executor.busy or torch.arc_on or torch.gas_on:
+                self.torch.fault(why)
+                self.executor.abort(why)
+                if not self.supervisor_fault:
+                    self.log('error', why)
+                self.supervisor_fault = why
+                return why
+            # idle after DONE (or before any plan): nothing to stop, so no FAULT is latched
+            if not self._idle_stall:
+                self.idle_stalls += 1
+            self._idle_stall = True
+            return ''
         self.supervisor_fault = ''
+        self._idle_stall = False
         return ''
 
     def snapshot(self) -> LoopSnapshot | None:
@@ -175,7 +185,7 @@ class ControlLoop:
         """One control period (public so tests and benchmarks can step it)."""
         reading = self.bus.read_state()
         bus_fault = '' if reading.ok else reading.reason
-        if bus_fault:
+        if bus_fault and (self.executor.busy or self.torch.snapshot().state != IDLE):
             self.torch.fault(bus_fault)           # arc off before anything else
         measured = reading.positions if np.all(np.isfinite(reading.positions)) else None
         cmd = self.executor.step(now, measured, bus_fault)

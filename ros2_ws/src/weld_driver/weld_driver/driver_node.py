@@ -35,8 +35,8 @@ from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
 from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
                            TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)
 
-from weld_driver import executor as ex
-from weld_driver import torch as tc
+from weld_driver import plan_executor as ex
+from weld_driver import torch
 from weld_driver.control_loop import ControlLoop
 from weld_driver.errors import DriverError, PlanError
 from weld_driver.servo_bus import ServoBus, joint_servos
@@ -45,9 +45,9 @@ EXEC_STATES = {ex.IDLE: ExecutionState.STATE_IDLE,
                ex.WAITING_START: ExecutionState.STATE_WAITING_START,
                ex.EXECUTING: ExecutionState.STATE_EXECUTING, ex.DONE: ExecutionState.STATE_DONE,
                ex.ABORTED: ExecutionState.STATE_ABORTED, ex.ESTOP: ExecutionState.STATE_ESTOP}
-TORCH_STATES = {tc.IDLE: TorchState.STATE_IDLE, tc.PREFLOW: TorchState.STATE_PREFLOW,
-                tc.ARC_ON: TorchState.STATE_ARC_ON, tc.POSTFLOW: TorchState.STATE_POSTFLOW,
-                tc.FAULT: TorchState.STATE_FAULT}
+TORCH_STATES = {torch.IDLE: TorchState.STATE_IDLE, torch.PREFLOW: TorchState.STATE_PREFLOW,
+                torch.ARC_ON: TorchState.STATE_ARC_ON, torch.POSTFLOW: TorchState.STATE_POSTFLOW,
+                torch.FAULT: TorchState.STATE_FAULT}
 
 # name: (default, description, read_only, (min, max) or None)
 PARAMETERS = {
@@ -129,7 +129,7 @@ class DriverNode(Node):
         self._declare_parameters()
         p = self.param
         self.arm = load_arm(p('arm_file') or None)
-        self.torch = tc.Torch(tc.make_backend(p('torch_backend'), p('torch_port')),
+        self.torch = torch.Torch(torch.make_backend(p('torch_backend'), p('torch_port')),
                               p('preflow_time'), p('postflow_time'))
         self.executor_core = ex.Executor(self.arm, ex.ExecutorParams(
             following_error_limit=p('following_error_limit'),
@@ -234,7 +234,7 @@ class DriverNode(Node):
 
     def _torch_ready(self) -> str:
         snap = self.torch.snapshot()
-        return snap.fault or ('torch in FAULT' if snap.state == tc.FAULT else '')
+        return snap.fault or ('torch in FAULT' if snap.state == torch.FAULT else '')
 
     # --- callbacks ----------------------------------------------------------------------------
     def _on_trajectory(self, data: bytes) -> None:
@@ -252,7 +252,7 @@ class DriverNode(Node):
             return
         try:
             plan = plan_from_msg(msg, self.arm.joint_names)
-            tc.check_set_points(plan.wire_feed_speed, plan.voltage)
+            torch.check_set_points(plan.wire_feed_speed, plan.voltage)
         except DriverError as exc:
             self.get_logger().error(f'trajectory stamped {_stamp_tuple(msg.header.stamp)} '
                                     f'rejected: {exc}')
@@ -361,11 +361,11 @@ class DriverNode(Node):
                 ('crc_failures', str(snap.crc_failures)), ('timeouts', str(snap.timeouts)),
                 ('torque_on', str(snap.torque_on)))]
         t = self.torch.snapshot()
-        torch = DiagnosticStatus(name='weld_driver: torch', hardware_id=t.backend,
-                                 level=DiagnosticStatus.ERROR if t.state == tc.FAULT
+        torch_status = DiagnosticStatus(name='weld_driver: torch', hardware_id=t.backend,
+                                 level=DiagnosticStatus.ERROR if t.state == torch.FAULT
                                  else DiagnosticStatus.OK,
                                  message=t.fault or t.state)
-        arr.status = [bus, torch]
+        arr.status = [bus, torch_status]
         self.pub_diag.publish(arr)
 
     def shutdown(self) -> None:

@@ -328,10 +328,22 @@ class Executor:
     def estop_active(self) -> bool:
         return self._estop
 
-    def abort(self, reason: str) -> None:
-        """A fault found outside step() (bus, watchdog thread): abort at the next step."""
+    @property
+    def busy(self) -> bool:
+        """Whether a plan is executing or about to start: what a fault would have to stop."""
         with self._lock:
-            if self.state not in (ABORTED, ESTOP) or self._start_requested:
+            return self.state == EXECUTING or self._start_requested
+
+    def abort(self, reason: str) -> None:
+        """A fault found outside step() (bus, watchdog thread): abort at the next step.
+
+        Only a plan that is executing (or about to start) is aborted. Idle (IDLE,
+        WAITING_START, DONE, ABORTED) nothing moves under a plan and the arc is off, so a late
+        period or a failed read there has nothing to stop; latching ABORTED (and the torch in
+        FAULT) after a finished weld would only hide that it was DONE.
+        """
+        with self._lock:
+            if self.state == EXECUTING or self._start_requested:
                 self._pending_fault = reason
 
     def _consume_plan(self) -> None:
@@ -383,6 +395,11 @@ class Executor:
                 if self.state == ABORTED and not self._start_requested:
                     # still failing: keep the first reason, keep holding
                     return self._command(self._hold, None, fault=bus_fault)
+                if self.state != EXECUTING and not self._start_requested:
+                    # idle: nothing to abort (see abort()); the read failure is the bus's
+                    # diagnostics, and a start refuses until the servos answer again
+                    self._following_error = 0.0
+                    return self._command(self._hold, None)
                 return self._fault(bus_fault, measured)
             if self.state == EXECUTING:
                 gap = now - last if last is not None else 0.0
@@ -441,16 +458,3 @@ class Executor:
         gas = traj.gas_window(self._t_exec, self.params.preflow_time)
         return self._command(goal, None, gas=gas, arc=arc)
 
-
-class Watchdog:
-    """Expires when kick() has not been called for timeout [s]."""
-
-    def __init__(self, timeout: float, now: float):
-        self.timeout = float(timeout)
-        self.last = now
-
-    def kick(self, now: float) -> None:
-        self.last = now
-
-    def expired(self, now: float) -> bool:
-        return now - self.last > self.timeout
