@@ -50,7 +50,7 @@ def write_bag(path: pathlib.Path, n: int, compression: str, frames) -> float:
     from weld_msgs.qos import CAMERA_INFO, GROUND_TRUTH_SEAM, IMAGE_RAW, qos_for
     from weld_sim import make_bags, scene_renderer as sr
     from weld_perception.camera_model import load_camera_model
-    from weld_bags.rosbag2_mcap import BagWriter, RecordedQos
+    from weld_bags import BagWriter, RecordedQos
     camera = load_camera_model()
     t0 = time.perf_counter()
     with BagWriter(path, compression=compression, ros_distro='jazzy') as bag:
@@ -81,7 +81,7 @@ def file_read_seconds(path: pathlib.Path) -> float:
 
 def read_seconds(path: pathlib.Path) -> tuple[float, int]:
     from weld_msgs.qos import IMAGE_RAW
-    from weld_bags.rosbag2_mcap import BagReader
+    from weld_bags import BagReader
     t0 = time.perf_counter()
     n = 0
     for _, msg in BagReader(path).read_messages([IMAGE_RAW]):

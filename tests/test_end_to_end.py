@@ -58,7 +58,7 @@ def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path):
     assert (tmp_path / 'report.png').stat().st_size > 10_000
     assert_all_stopped(result.stdout)
     if record:
-        from weld_bags.rosbag2_mcap import BagReader
+        from weld_bags import BagReader
         reader = BagReader(tmp_path / 'run.mcap')
         assert reader.complete and reader.profile == 'ros2'
         counts = {name: info.message_count for name, info in reader.topics.items()}

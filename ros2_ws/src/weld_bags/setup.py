@@ -23,6 +23,7 @@ setup(
         'console_scripts': [
             'bag_player = weld_bags.bag_player:main',
             'bag_recorder = weld_bags.bag_recorder:main',
+            'bag_recover = weld_bags.bag_recover:main',
         ],
     },
 )

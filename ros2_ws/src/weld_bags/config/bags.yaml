@@ -16,3 +16,4 @@ bag_recorder:
     flush_interval: 1.0   # [s] the open chunk is written at least this often
     discovery_period: 0.5 # [s] look for new topics this often
     all: false            # record every non-hidden topic
+    overwrite: false      # replace an existing output file (false: refuse to start)

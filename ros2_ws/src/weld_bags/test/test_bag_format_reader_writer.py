@@ -1,4 +1,5 @@
-"""rosbag2_mcap: rosbag2 layout, round trips, rosbag2-written fixtures, truncation, bad input."""
+"""weld_bags format, reader, writer, recovery: rosbag2 layout, round trips, rosbag2-written
+fixtures, truncation and corruption, bad input."""
 
 import importlib.util
 import pathlib
@@ -10,8 +11,8 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 from rclpy.serialization import serialize_message
 
-from weld_bags import message_types
-from weld_bags import rosbag2_mcap as rb
+import weld_bags as rb
+from weld_bags import bag_recover, message_types
 
 HERE = pathlib.Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location(
@@ -311,21 +312,77 @@ def _chunk_counts(path):
         return counts
 
 
-def test_corrupt_chunk_stops_with_a_reason(tmp_path):
-    full = _bag_with_chunks(tmp_path / 'full.mcap')
+def _corrupt_second_chunk(full, out):
     with open(full, 'rb') as f:
         chunks = make_reader(f).get_summary().chunk_indexes
     data = bytearray(full.read_bytes())
     second = chunks[1]
     middle = second.chunk_start_offset + second.chunk_length - 40
     data[middle:middle + 16] = b'\x00' * 16
-    bad = tmp_path / 'bad.mcap'
-    bad.write_bytes(bytes(data))
-    reader = rb.BagReader(bad)
+    out.write_bytes(bytes(data))
+    return second
+
+
+def test_a_corrupt_chunk_is_skipped_once_and_the_chunks_after_it_play(tmp_path):
+    full = _bag_with_chunks(tmp_path / 'full.mcap')
+    second = _corrupt_second_chunk(full, tmp_path / 'bad.mcap')
+    warnings = []
+    reader = rb.BagReader(tmp_path / 'bad.mcap', on_warning=warnings.append)
     got = list(reader.messages())
-    assert len(got) == _chunk_counts(full)[0]
-    assert 'corrupt' in reader.stop_reason and str(second.chunk_start_offset) in \
-        reader.stop_reason
+    counts = _chunk_counts(full)
+    assert len(got) == sum(counts) - counts[1]
+    assert got[-1].data == next(m for m in rb.BagReader(full).messages()
+                                if m.log_time_ns == got[-1].log_time_ns).data
+    assert reader.skipped_records == 1 and reader.stop_reason is None
+    assert len(warnings) == 1 and 'corrupt CHUNK' in warnings[0]
+    assert str(second.chunk_start_offset) in warnings[0]
+
+
+def test_recover_a_cut_bag_into_a_complete_one_every_reader_opens(tmp_path):
+    full = _bag_with_chunks(tmp_path / 'full.mcap')
+    data = full.read_bytes()
+    with open(full, 'rb') as f:
+        third = make_reader(f).get_summary().chunk_indexes[2]
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:third.chunk_start_offset + third.chunk_length // 2])
+    result = bag_recover.recover(cut, tmp_path / 'fixed.mcap')
+    intact = sum(_chunk_counts(full)[:2])
+    assert result.messages == intact and result.topics == 1 and 'truncated' in result.stop_reason
+    fixed = rb.BagReader(tmp_path / 'fixed.mcap')
+    assert fixed.complete and fixed.metadata_version == 9 and not fixed.warnings
+    assert fixed.message_count == intact
+    original = rb.BagReader(full).topics['/chatter']
+    topic = fixed.topics['/chatter']
+    assert (topic.type, topic.definition, topic.type_description_hash) == \
+        (original.type, original.definition, original.type_description_hash)
+    with open(tmp_path / 'fixed.mcap', 'rb') as f:         # the mcap package's own reader
+        summary = make_reader(f).get_summary()
+        assert summary.statistics.message_count == intact
+        f.seek(0)
+        assert sum(1 for _ in make_reader(f).iter_messages()) == intact
+    assert fixed.metadata['message_count'] == intact      # rosbag2's metadata record too
+    # the command: default output beside the input, refuses to overwrite, names what it lost
+    assert bag_recover.main([str(cut)]) == 0
+    assert (tmp_path / 'cut.recovered.mcap').exists()
+    assert bag_recover.main([str(cut)]) == 2
+    assert bag_recover.main([str(cut), '--overwrite']) == 0
+    # a corrupt chunk in the middle: recovered without it
+    _corrupt_second_chunk(full, tmp_path / 'bad.mcap')
+    result = bag_recover.recover(tmp_path / 'bad.mcap', tmp_path / 'bad_fixed.mcap')
+    assert result.skipped_records == 1 and result.stop_reason is None
+    assert 'corrupt record' in result.describe()
+    with pytest.raises(rb.BagError, match='another file'):
+        bag_recover.recover(cut, cut, overwrite=True)
+
+
+def test_writer_refuses_an_existing_file_unless_told(tmp_path):
+    path = _bag_with_chunks(tmp_path / 'x.mcap', n=2)
+    before = path.read_bytes()
+    with pytest.raises(rb.BagError, match='already exists'):
+        rb.BagWriter(path, overwrite=False)
+    assert path.read_bytes() == before
+    rb.BagWriter(path, overwrite=True).close()
+    assert path.read_bytes() != before
 
 
 def test_unknown_type_is_skipped_with_one_warning(tmp_path):

@@ -13,7 +13,7 @@ import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from weld_sim import make_bags
-from weld_bags import rosbag2_mcap as rb
+import weld_bags as rb
 from weld_sim import scene_renderer as sr
 
 ROOT = pathlib.Path(__file__).resolve().parents[4]

@@ -12,7 +12,7 @@ import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from weld_bags import rosbag2_mcap as rb
+import weld_bags as rb
 from weld_bags.bag_recorder import TopicRecorder, subscription_qos
 
 ROOT = pathlib.Path(__file__).resolve().parents[4]

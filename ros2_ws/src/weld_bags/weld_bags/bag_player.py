@@ -30,9 +30,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from weld_bags import message_types
-from weld_bags.rosbag2_mcap import (BagError, BagMessage, BagReader, TopicInfo,
-                                          header_stamp_ns, parse_remaps, restamp_cdr,
-                                          split_ros_args, starts_with_header)
+from weld_bags.bag_format import MESSAGE_ENCODING, TopicInfo
+from weld_bags.bag_reader import BagMessage, BagReader
+from weld_bags.errors import BagError
+from weld_bags.playback import (header_stamp_ns, parse_remaps, restamp_cdr, split_ros_args,
+                                starts_with_header)
 
 NODE_NAME = 'bag_player'
 
@@ -104,6 +106,10 @@ class BagPlayer(Node):
         for info in self.reader.topics.values():
             if self._wanted(info.name):
                 self._publisher_for(info)
+        if self.reader.complete and self._topic_pubs and \
+                not any(pub is not None for pub in self._topic_pubs.values()):
+            raise BagError(f'{self.reader.path}: nothing to play: no selected topic can be '
+                           'published (see the warnings above)')
         missing = sorted(set(self.only_topics) - set(self.reader.topics))
         if missing and self.reader.complete:
             self.get_logger().warning(f'not in the bag: {missing}; it has '
@@ -125,6 +131,15 @@ class BagPlayer(Node):
         if info.name in self._topic_pubs:
             return self._topic_pubs[info.name]
         pub = None
+        if info.serialization_format != MESSAGE_ENCODING:
+            # ROS 2 publishes CDR; bytes in another encoding (json, protobuf...) would go out
+            # as garbage that every subscriber fails to read
+            self.get_logger().warning(
+                f'skipping {info.name}: its messages are stored as '
+                f'{info.serialization_format!r}, not {MESSAGE_ENCODING!r}; bag_player '
+                'publishes CDR only')
+            self._topic_pubs[info.name] = None
+            return None
         cls = self._class_of(info)
         if cls is not None:
             out = self.remaps.get(info.name, info.name)

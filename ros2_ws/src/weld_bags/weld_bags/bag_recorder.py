@@ -35,8 +35,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from weld_bags import message_types
-from weld_bags.rosbag2_mcap import (COMPRESSION, DEFAULT_CHUNK_SIZE, BagError, BagWriter,
-                                          RecordedQos, split_ros_args)
+from weld_bags.bag_format import COMPRESSION, DEFAULT_CHUNK_SIZE, RecordedQos
+from weld_bags.bag_writer import BagWriter
+from weld_bags.errors import BagError
+from weld_bags.playback import split_ros_args
 
 NODE_NAME = 'bag_recorder'
 
@@ -66,12 +68,13 @@ class TopicRecorder:
     :param topics: topic names to record (recorded as soon as a publisher appears)
     :param all_topics: record every topic except hidden ones (a name part starting with _)
     :param exclude: topics never to record
+    :param overwrite: replace an existing output file (default: refuse it)
     """
 
     def __init__(self, node: Node, output: str | pathlib.Path, topics: Iterable[str] = (),
                  all_topics: bool = False, compression: str = 'zstd',
                  chunk_size: int = DEFAULT_CHUNK_SIZE, flush_interval: float = 1.0,
-                 exclude: Iterable[str] = ()):
+                 exclude: Iterable[str] = (), overwrite: bool = False):
         self.node = node
         self.topics = [t if t.startswith('/') else '/' + t for t in topics]
         self.all_topics = all_topics
@@ -83,7 +86,7 @@ class TopicRecorder:
             path = path.with_name(path.name + '.mcap')
         path.parent.mkdir(parents=True, exist_ok=True)
         self.writer = BagWriter(path, compression=compression, chunk_size=chunk_size,
-                                flush_interval=flush_interval)
+                                flush_interval=flush_interval, overwrite=overwrite)
         self.path = path
         self._subscriptions: dict[str, object] = {}
         self._skipped: set[str] = set()
@@ -178,7 +181,7 @@ def _descriptor(description: str, read_only: bool = False, int_range=None,
 
 class BagRecorder(Node):
     """The recorder as a node (parameters: output, topics, all, compression, chunk_size,
-    flush_interval, discovery_period; defaults in config/bags.yaml)."""
+    flush_interval, discovery_period, overwrite; defaults in config/bags.yaml)."""
 
     def __init__(self, **kwargs):
         # no /rosout: the closing report comes after a signal has shut the context down
@@ -201,13 +204,16 @@ class BagRecorder(Node):
             float_range=(0.05, 3600.0))).value
         period = p('discovery_period', 0.5, _descriptor(
             'look for new topics this often [s]', float_range=(0.05, 60.0))).value
+        overwrite = p('overwrite', False, _descriptor(
+            'replace an existing output file (false: refuse to start)', read_only=True)).value
         if not output:
             raise BagError('parameter output is empty: name the .mcap file to write')
         if compression not in COMPRESSION:
             raise BagError(f'compression {compression!r}: use zstd, lz4 or none')
         self.recorder = TopicRecorder(self, output, topics, all_topics, compression,
                                       chunk_size, flush_interval,
-                                      exclude=['/parameter_events'] if all_topics else ())
+                                      exclude=['/parameter_events'] if all_topics else (),
+                                      overwrite=overwrite)
         self.get_logger().info(f'recording to {self.recorder.path}: '
                                f'{"all topics" if all_topics else ", ".join(topics)}')
         self.create_timer(period, self.recorder.poll)
@@ -235,6 +241,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--chunk-size', type=int, metavar='B', help='chunk size [B]')
     parser.add_argument('--flush-interval', type=float, metavar='S',
                         help='write the open chunk at least every S seconds (default 1)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace OUT if it exists (default: refuse, exit 2)')
     return parser
 
 
@@ -246,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(ours)
     values = {'output': args.output, 'topics': args.topics, 'all': args.all or None,
               'compression': args.compression, 'chunk_size': args.chunk_size,
-              'flush_interval': args.flush_interval}
+              'flush_interval': args.flush_interval, 'overwrite': args.overwrite or None}
     overrides = [Parameter(k, value=v) for k, v in values.items() if v is not None]
     rclpy.init(args=argv[:1] + ros_args)
     node = None

@@ -101,7 +101,7 @@ def write_bag(plan: BagPlan, out_dir: pathlib.Path, camera: CameraModel | None =
               on_frame: Callable[[], None] | None = None) -> pathlib.Path:
     """Render one plan into out_dir/<name>.mcap and return its path."""
     from weld_msgs.qos import CAMERA_INFO, GROUND_TRUTH_SEAM, qos_for
-    from weld_bags.rosbag2_mcap import BagWriter, RecordedQos
+    from weld_bags import BagWriter, RecordedQos
     camera = camera or load_camera_model()
     path = pathlib.Path(out_dir) / f'{plan.name}.mcap'
     topics = {plan.image_topic: ('sensor_msgs/msg/CompressedImage' if plan.encoding == 'jpeg'
