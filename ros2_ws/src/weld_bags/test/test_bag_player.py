@@ -288,3 +288,30 @@ def test_make_bags_command_line(capsys):
     with pytest.raises(SystemExit) as exc:
         make_bags.main(['--only', 'nope'])
     assert exc.value.code == 2 and "unknown bag(s) ['nope']" in capsys.readouterr().err
+
+
+def test_a_topic_not_stored_as_cdr_is_refused_by_name(ros_context, tmp_path):
+    """JSON (or any non-CDR) messages would go out as bytes no ROS subscriber can read."""
+    from rclpy.parameter import Parameter
+    from weld_bags.bag_player import BagPlayer
+    path = tmp_path / 'json.mcap'
+    with rb.BagWriter(path) as w:
+        w.add_topic('/chatter', 'std_msgs/msg/String', serialization_format='json')
+        w.write('/chatter', b'{"data": "hello"}', T0)
+    with pytest.raises(rb.BagError, match='nothing to play'):
+        BagPlayer(context=ros_context.context, parameter_overrides=[
+            Parameter('bag', value=str(path)), Parameter('delay', value=100.0)])
+    mixed = _test_bag(tmp_path / 'mixed.mcap')
+    with rb.BagWriter(tmp_path / 'both.mcap') as w:
+        w.add_topic('/json', 'std_msgs/msg/String', serialization_format='json')
+        w.write('/json', b'{"data": "x"}', T0)
+        for m in rb.BagReader(mixed).messages(['/chatter']):
+            w.add_topic('/chatter', 'std_msgs/msg/String')
+            w.write('/chatter', m.data, m.log_time_ns)
+    player = BagPlayer(context=ros_context.context, parameter_overrides=[
+        Parameter('bag', value=str(tmp_path / 'both.mcap')), Parameter('delay', value=100.0)])
+    try:
+        assert player._topic_pubs['/json'] is None and player._topic_pubs['/chatter']
+    finally:
+        player.stop()
+        player.destroy_node()
