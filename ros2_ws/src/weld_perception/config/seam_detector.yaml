@@ -3,7 +3,8 @@
 seam_detector:
   ros__parameters:
     calibration_file: ''        # '' = config/camera_info.yaml + config/camera_extrinsics.yaml
-    use_camera_info: true       # intrinsics from /camera/camera_info when it arrives
+    intrinsics_source: file     # file (camera_info only checked against it) or topic
+    camera_info_tolerance_px: 1.0   # [px] largest camera_info / file disagreement (file)
     polarity: dark              # dark gap (black top-hat) or bright bead (white top-hat)
     max_gap_px: 20.0            # [px] widest gap expected (3 mm at 0.2 mm/px = 15 px)
     min_length_frac: 0.3        # [1] shortest joint, fraction of the image short side

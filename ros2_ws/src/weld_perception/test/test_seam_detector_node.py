@@ -77,8 +77,7 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     assert got.orientation == frame.orientation
 
     info_pub = node.create_publisher(CameraInfo, CAMERA_INFO, qos_for(CAMERA_INFO))
-    info = camera_info_msg(load_camera_model(), 'camera_optical_frame')
-    info.k = [2490.0] + list(info.k[1:])                     # a recalibrated camera
+    info = camera_info_msg(load_camera_model(), 'camera_optical_frame')   # agrees with file
     for _ in range(3):
         info_pub.publish(info)
         ros_context.spin_until(lambda: False, 0.2)
@@ -99,8 +98,9 @@ def test_node_publishes_the_seam_and_survives_bad_frames(spawn, ros_context, fra
     assert not any(s.header.stamp.sec in (100, 101) for s in seams)
     assert proc.alive()
     assert ros_context.spin_until(
-        lambda: any(kv.key == 'calibration' and kv.value == 'camera_info topic'
+        lambda: any(kv.key == 'intrinsics' and kv.value == 'file'
                     for d in diags[-3:] for st in d.status for kv in st.values), 5.0)
+    assert 'agrees with the calibration file' in proc.output()
     # the annotated image (half size by default), stamped like its source frame
     # (best effort, 1 MB: under load a frame can be lost, so offer a few)
     for sec in range(200, 230):

@@ -6,6 +6,12 @@ a worker thread takes it, so a slow frame never builds a backlog (older frames a
 counted). Per processed frame it publishes /weld/seam_path (found or not, stamped with the
 image's stamp, frame base_link), /weld/seam_image when someone listens, and /diagnostics once a
 second. The detection itself lives in seam_detector / temporal_filter (pure modules).
+
+No weld on a camera that does not fit the images: when the calibration file cannot be loaded,
+when the intrinsics do not fit the image (camera_model.fit_camera_to_image: same size or an
+exact n x n binning only), or when a /camera/camera_info disagrees with the file by more than
+camera_info_tolerance_px, every frame gets a SeamPath with found=false and the reason, and
+/diagnostics is ERROR; nothing is detected, so nothing is planned.
 """
 
 from __future__ import annotations
@@ -26,8 +32,9 @@ from weld_msgs.msg import SeamPath
 from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_IMAGE,
                            SEAM_PATH, qos_for)
 
-from weld_perception.camera_model import (CameraModel, CameraModelError, load_calibration,
-                                          load_camera_model)
+from weld_perception.camera_model import (CameraModel, CameraModelError, camera_disagreement_px,
+                                          config_dir, fit_camera_to_image, load_calibration,
+                                          load_camera_model, with_intrinsics)
 from weld_perception.errors import ImageConversionError
 from weld_perception.image_conversion import (compressed_to_array, fill_image_msg,
                                               image_to_array, to_bgr8, to_mono8)
@@ -51,9 +58,16 @@ PARAMETERS = {
         description='calibration file (camera_info YAML + extrinsics block); empty: the '
                     "package's config/camera_info.yaml and config/camera_extrinsics.yaml",
         read_only=True)),
-    'use_camera_info': (True, ParameterDescriptor(
-        description='take intrinsics from /camera/camera_info when it arrives (the pose over '
-                    'base_link always comes from the calibration file)')),
+    'intrinsics_source': ('file', ParameterDescriptor(
+        description="'file': intrinsics from the calibration file; a /camera/camera_info is "
+                    'only checked against it (beyond camera_info_tolerance_px: no detection). '
+                    "'topic': intrinsics from /camera/camera_info (no detection until one "
+                    'arrives); the pose over base_link always comes from the file',
+        read_only=True)),
+    'camera_info_tolerance_px': (1.0, _float('largest disagreement of a /camera/camera_info '
+                                             'with the calibration file over the image '
+                                             '(where both put the same ray) [px]', 0.01,
+                                             100.0)),
     'polarity': ('dark', ParameterDescriptor(
         description="'dark': the gap is darker than the plates (black top-hat); 'bright': a "
                     'bright bead or backlit gap (white top-hat)')),
@@ -92,13 +106,23 @@ class SeamDetectorNode(Node):
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
         self.params = p
         calib = p['calibration_file']
+        self.camera_source = calib or str(config_dir() / 'camera_info.yaml')
+        self.camera_error = ''        # why the calibration file is unusable ('' when it is)
+        self.topic_camera: CameraModel | None = None   # intrinsics of /camera/camera_info
+        self.topic_problem = ''       # why /camera/camera_info is refused ('' when it is not)
+        self._info_key = None
         try:
             self.base_camera = load_calibration(calib) if calib else load_camera_model()
-        except CameraModelError as exc:
-            self.get_logger().error(f'calibration: {exc}; using the package default camera')
-            self.base_camera = load_camera_model()
+        except CameraModelError as exc:       # no fallback to a default camera: no detection
+            self.base_camera = None
+            self.camera_error = f'calibration: {exc}'
+            self.get_logger().error(f'{self.camera_error}; no detection until it is fixed')
+        if p['intrinsics_source'] not in ('file', 'topic'):
+            self.camera_error = (f"intrinsics_source {p['intrinsics_source']!r}: expected "
+                                 "'file' or 'topic'")
+            self.get_logger().error(self.camera_error)
         self.camera = self.base_camera
-        self.camera_source = calib or 'package config'
+        self._refusal = ''            # why the last frame was not processed
         self.detector = SeamDetector(DetectorConfig(
             polarity=p['polarity'], coarse_size=p['coarse_size'], max_gap_px=p['max_gap_px'],
             min_length_frac=p['min_length_frac'], min_contrast=p['min_contrast'],
@@ -121,15 +145,25 @@ class SeamDetectorNode(Node):
         self._stop = False
         self._reported: set[str] = set()
         self.stats = dict(received=0, processed=0, dropped=0, bad=0, found=0, last_ms=0.0,
-                          last_error='')
+                          last_error='', refused=0)
         self._last_result = None
         self._last_raw = None
         self._last_shape = None
         self._since_search = 0
         self._worker = threading.Thread(target=self._work, name='seam_detector', daemon=True)
         self._worker.start()
-        self.get_logger().info(f'seam_detector ready: camera {self.camera.width}x'
-                               f'{self.camera.height} from {self.camera_source}')
+        if self.camera_error:
+            self.get_logger().error(f'seam_detector ready, but no detection: '
+                                    f'{self.camera_error}')
+        elif p['intrinsics_source'] == 'topic':
+            self.get_logger().info(f'seam_detector ready: intrinsics from /camera/camera_info '
+                                   f'(intrinsics_source: topic), pose from '
+                                   f'{self.camera_source}')
+        else:
+            self.get_logger().info(f'seam_detector ready: intrinsics from the calibration file '
+                                   f'{self.camera_source} ({self.camera.width}x'
+                                   f'{self.camera.height}; intrinsics_source: file, a '
+                                   '/camera/camera_info is only checked against it)')
 
     # ------------------------------------------------------------------ callbacks
     def _on_image(self, msg) -> None:
@@ -141,27 +175,45 @@ class SeamDetectorNode(Node):
             self._lock.notify()
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
-        if not self.params['use_camera_info']:
+        """Check (intrinsics_source file) or take (topic) the intrinsics of a camera_info."""
+        if self.base_camera is None:
             return
-        k = np.array(msg.k, dtype=float).reshape(3, 3)
-        d = np.array(msg.d, dtype=float)
-        if msg.width == 0 or k[0, 0] <= 0 or msg.distortion_model not in ('plumb_bob', '') \
-                or d.size not in (0, 5, 8):
-            self._report('camera_info', f'ignoring /camera/camera_info: {msg.width}x'
-                         f'{msg.height}, K[0]={k[0, 0]}, model {msg.distortion_model!r} with '
-                         f'{d.size} coefficients')
+        key = (msg.width, msg.height, tuple(msg.k), tuple(msg.d), msg.distortion_model)
+        if key == self._info_key:
+            return                     # the same camera_info again (every frame): known
+        self._info_key = key
+        try:
+            cam = with_intrinsics(self.base_camera, msg.width, msg.height, msg.k, msg.d,
+                                  msg.distortion_model)
+        except (CameraModelError, ValueError) as exc:
+            self._refuse_camera_info(f'/camera/camera_info ({msg.width}x{msg.height}) is '
+                                     f'unusable: {exc}')
             return
-        dist = np.zeros(5) if d.size == 0 else d[:5]
-        cam = self.camera
-        if (cam.width, cam.height) == (msg.width, msg.height) and \
-                np.allclose(cam.camera_matrix, k) and np.allclose(cam.distortion, dist):
+        if self.params['intrinsics_source'] == 'topic':
+            self.topic_camera, self.topic_problem = cam, ''
+            self.get_logger().info(f'intrinsics from /camera/camera_info: {msg.width}x'
+                                   f'{msg.height}, fx {cam.fx:.1f} px')
             return
-        self.camera = dataclasses.replace(self.base_camera, width=int(msg.width),
-                                          height=int(msg.height), camera_matrix=k,
-                                          distortion=dist)
-        self.camera_source = 'camera_info topic'
-        self.get_logger().info(f'intrinsics from /camera/camera_info: {msg.width}x'
-                               f'{msg.height}, fx {k[0, 0]:.1f} px')
+        fit = fit_camera_to_image(self.base_camera, cam.width, cam.height)
+        tol = self.params['camera_info_tolerance_px']
+        off = camera_disagreement_px(fit.camera, cam) if fit.ok else float('inf')
+        if off > tol:
+            file_k = self.base_camera.camera_matrix
+            self._refuse_camera_info(
+                f'/camera/camera_info ({msg.width}x{msg.height}, fx {cam.fx:.1f}, cx '
+                f'{cam.camera_matrix[0, 2]:.1f}, cy {cam.camera_matrix[1, 2]:.1f} px) disagrees '
+                f'with the calibration file {self.camera_source} ({self.base_camera.width}x'
+                f'{self.base_camera.height}, fx {file_k[0, 0]:.1f}, cx {file_k[0, 2]:.1f}, cy '
+                f'{file_k[1, 2]:.1f} px) by {off:.2f} px (camera_info_tolerance_px {tol:g}): '
+                'recalibrate, or set intrinsics_source: topic')
+            return
+        self.topic_problem = ''
+        self.get_logger().info(f'/camera/camera_info agrees with the calibration file within '
+                               f'{off:.3f} px; intrinsics from the file')
+
+    def _refuse_camera_info(self, reason: str) -> None:
+        self.topic_camera, self.topic_problem = None, reason
+        self.get_logger().error(reason)
 
     # ------------------------------------------------------------------ worker
     def _work(self) -> None:
@@ -195,19 +247,40 @@ class SeamDetectorNode(Node):
             self._report(f'bad frame {kind}', f'bad frame skipped: {exc}')
             return None
 
-    def _camera_for(self, shape) -> CameraModel:
+    def _camera_for(self, shape) -> tuple[CameraModel | None, str]:
+        """(camera for an image of this shape, '') or (None, why there is none)."""
         h, w = shape[:2]
-        cam = self.camera
-        if (cam.width, cam.height) == (w, h):
-            return cam
-        # Same camera, other resolution: scale the intrinsics (reported once).
-        self._report(f'size {w}x{h}', f'image {w}x{h} differs from the calibration '
-                     f'{cam.width}x{cam.height}; scaling the intrinsics')
-        sx, sy = w / cam.width, h / cam.height
-        k = cam.camera_matrix.copy()
-        k[0, :] *= sx
-        k[1, :] *= sy
-        return dataclasses.replace(cam, width=w, height=h, camera_matrix=k)
+        if self.camera_error:
+            return None, self.camera_error
+        if self.topic_problem:
+            return None, self.topic_problem
+        cam = self.base_camera
+        if self.params['intrinsics_source'] == 'topic':
+            if self.topic_camera is None:
+                return None, ('no /camera/camera_info received yet (intrinsics_source: topic)')
+            cam = self.topic_camera
+        fit = fit_camera_to_image(cam, w, h)
+        if not fit.ok:
+            return None, fit.reason
+        if fit.note:
+            self._report(f'binning {w}x{h}', fit.note)
+        self.camera = fit.camera
+        return fit.camera, ''
+
+    def _refuse(self, msg, reason: str) -> None:
+        """No detection on this frame: found=false with the reason, no stale seam held."""
+        if reason != self._refusal:
+            self.get_logger().error(f'no detection: {reason}')
+        self._refusal = reason
+        self.filter.reset()
+        self._last_raw = None
+        self.stats['refused'] += 1
+        out = SeamPath()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = 'base_link'
+        out.found = False
+        out.reason = f'no detection: {reason}'
+        self.seam_pub.publish(out)
 
     def _px_to_base(self, px: np.ndarray) -> np.ndarray:
         return self._current_camera.pixel_to_plate(px)
@@ -218,7 +291,14 @@ class SeamDetectorNode(Node):
             return
         t0 = time.perf_counter()
         prior_shape = self._last_shape
-        self._current_camera = self._camera_for(image.shape)
+        camera, refusal = self._camera_for(image.shape)
+        if camera is None:
+            self._refuse(msg, refusal)
+            return
+        if self._refusal:
+            self.get_logger().info(f'detection resumed (was: {self._refusal})')
+            self._refusal = ''
+        self._current_camera = camera
         prior = self._last_raw
         if prior is not None and prior.found and self._since_search < self.params[
                 'redetect_period'] and prior_shape == image.shape[:2]:
@@ -272,8 +352,12 @@ class SeamDetectorNode(Node):
         s = self.stats
         status = DiagnosticStatus()
         status.name = 'seam_detector'
-        status.hardware_id = self.camera.camera_name
-        if s['processed'] == 0:
+        status.hardware_id = self.camera.camera_name if self.camera is not None else ''
+        refusal = self._refusal or self.camera_error or self.topic_problem
+        if refusal:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f'no detection: {refusal}'
+        elif s['processed'] == 0:
             status.level = DiagnosticStatus.WARN
             status.message = 'no frames processed yet' if not s['bad'] else \
                 f'only bad frames: {s["last_error"]}'
@@ -286,7 +370,9 @@ class SeamDetectorNode(Node):
         values = dict(frames_received=s['received'], frames_processed=s['processed'],
                       frames_dropped_newer_arrived=s['dropped'], bad_frames=s['bad'],
                       seams_found=s['found'], last_frame_ms=f"{s['last_ms']:.2f}",
-                      last_bad_frame=s['last_error'], calibration=self.camera_source)
+                      last_bad_frame=s['last_error'], frames_refused=s['refused'],
+                      calibration=self.camera_source,
+                      intrinsics=self.params['intrinsics_source'])
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()

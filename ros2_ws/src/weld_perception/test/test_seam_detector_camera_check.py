@@ -1,0 +1,137 @@
+"""seam_detector in-process (private rclpy context): a camera that does not fit the images
+means found=false with the reason on /weld/seam_path and ERROR on /diagnostics, no detection."""
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import CameraInfo, Image
+from weld_msgs.msg import SeamPath
+from weld_msgs.qos import CAMERA_INFO, DIAGNOSTICS, IMAGE_RAW, SEAM_PATH, qos_for
+from weld_sim import scene_renderer as sr
+
+from weld_perception.camera_model import load_camera_model
+from weld_perception.camera_node import camera_info_msg
+from weld_perception.image_conversion import fill_image_msg
+from weld_perception.seam_detector_node import SeamDetectorNode
+
+
+@pytest.fixture(scope='module')
+def frame():
+    return sr.render_frame(sr.scene_by_name('oblique'), 0)
+
+
+class Rig:
+    """The node under test and a test node in one private context and executor."""
+
+    def __init__(self, ros_context, **params):
+        self.ctx = ros_context
+        overrides = [Parameter(k, value=v) for k, v in dict(temporal_window=1,
+                                                             diagnostics_period=0.2,
+                                                             **params).items()]
+        self.detector = SeamDetectorNode(context=ros_context.context,
+                                         parameter_overrides=overrides)
+        ros_context.executor.add_node(self.detector)
+        node = ros_context.node
+        self.images = node.create_publisher(Image, IMAGE_RAW, qos_for(IMAGE_RAW))
+        self.infos = node.create_publisher(CameraInfo, CAMERA_INFO, qos_for(CAMERA_INFO))
+        self.seams: list[SeamPath] = []
+        self.diags: list[DiagnosticArray] = []
+        node.create_subscription(SeamPath, SEAM_PATH, self.seams.append, qos_for(SEAM_PATH))
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS, self.diags.append,
+                                 qos_for(DIAGNOSTICS))
+
+    def seam_for(self, image: np.ndarray, sec: int, tries: int = 20) -> SeamPath:
+        """Publish image (stamp sec, again until it is answered) and return its SeamPath."""
+        msg = Image()
+        msg.header.stamp = Time(sec=sec)
+        fill_image_msg(msg, image, 'bgr8' if image.ndim == 3 else 'mono8')
+        for _ in range(tries):
+            self.images.publish(msg)
+            if self.ctx.spin_until(lambda: any(s.header.stamp.sec == sec for s in self.seams),
+                                   2.0):
+                return next(s for s in self.seams if s.header.stamp.sec == sec)
+        raise AssertionError(f'no SeamPath for the frame stamped {sec}')
+
+    def last_diag(self) -> DiagnosticStatus:
+        n = len(self.diags)
+        assert self.ctx.spin_until(lambda: len(self.diags) > n, 5.0)
+        return self.diags[-1].status[0]
+
+    def close(self):
+        self.ctx.executor.remove_node(self.detector)
+        self.detector.destroy_node()
+
+
+@pytest.fixture
+def rig(ros_context):
+    rigs = []
+
+    def make(**params):
+        rigs.append(Rig(ros_context, **params))
+        return rigs[-1]
+    yield make
+    for r in rigs:
+        r.close()
+
+
+def test_an_image_of_another_size_is_refused_not_scaled(rig, frame):
+    r = rig()
+    good = r.seam_for(frame.image, 1)
+    assert good.found, good.reason                         # the right size is detected
+    other = np.ascontiguousarray(np.resize(frame.image, (1080, 1920, 3)))
+    got = r.seam_for(other, 2)
+    assert not got.found and len(got.points) == 0
+    assert 'image 1920x1080 px does not fit the calibration 1280x1024' in got.reason
+    status = r.last_diag()
+    assert status.level == DiagnosticStatus.ERROR and '1920x1080' in status.message
+    # an exact 2 x 2 binning of the calibrated size is accepted (scaled, stated once)
+    binned = np.ascontiguousarray(frame.image[::2, ::2])
+    got = r.seam_for(binned, 3)
+    assert 'does not fit' not in got.reason
+
+
+def test_a_missing_calibration_file_stops_detection_naming_it(rig, frame, tmp_path):
+    missing = tmp_path / 'no_such_calibration.yaml'
+    r = rig(calibration_file=str(missing))
+    got = r.seam_for(frame.image, 1)
+    assert not got.found
+    assert str(missing) in got.reason and 'does not exist' in got.reason
+    status = r.last_diag()
+    assert status.level == DiagnosticStatus.ERROR and str(missing) in status.message
+
+
+def test_a_camera_info_that_disagrees_with_the_file_is_refused(rig, frame):
+    r = rig()
+    assert r.seam_for(frame.image, 1).found
+    info = camera_info_msg(load_camera_model(), 'camera_optical_frame')
+    info.k = [2490.0] + list(info.k[1:])          # fx 0.4 % short: 3 px at the image corner
+    for _ in range(5):
+        r.infos.publish(info)
+        r.ctx.spin_until(lambda: bool(r.detector.topic_problem), 0.3)
+    assert 'disagrees with the calibration file' in r.detector.topic_problem
+    got = r.seam_for(frame.image, 2)
+    assert not got.found and 'disagrees with the calibration file' in got.reason
+    assert 'camera_info_tolerance_px 1' in got.reason
+    assert r.last_diag().level == DiagnosticStatus.ERROR
+    # the file's own camera_info agrees: detection resumes
+    agree = camera_info_msg(load_camera_model(), 'camera_optical_frame')
+    for _ in range(5):
+        r.infos.publish(agree)
+        r.ctx.spin_until(lambda: not r.detector.topic_problem, 0.3)
+    assert r.seam_for(frame.image, 3).found
+
+
+def test_topic_intrinsics_are_checked_against_the_image(rig, frame):
+    r = rig(intrinsics_source='topic')
+    got = r.seam_for(frame.image, 1)
+    assert not got.found and 'no /camera/camera_info received yet' in got.reason
+    info = camera_info_msg(load_camera_model(), 'camera_optical_frame')
+    info.width, info.height = 1920, 1080          # a camera_info of another camera mode
+    for _ in range(5):
+        r.infos.publish(info)
+        r.ctx.spin_until(lambda: r.detector.topic_camera is not None, 0.3)
+    got = r.seam_for(frame.image, 2)
+    assert not got.found and 'image 1280x1024 px does not fit the calibration 1920x1080' \
+        in got.reason
