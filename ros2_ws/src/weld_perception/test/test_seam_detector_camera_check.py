@@ -1,5 +1,8 @@
-"""seam_detector in-process (private rclpy context): a camera that does not fit the images
-means found=false with the reason on /weld/seam_path and ERROR on /diagnostics, no detection."""
+"""In-process (private rclpy context): a camera that does not fit the images means no weld.
+
+seam_detector: found=false with the reason on /weld/seam_path and ERROR on /diagnostics.
+camera_node: frames, but no /camera/camera_info, and ERROR on /diagnostics.
+"""
 
 import numpy as np
 import pytest
@@ -12,7 +15,7 @@ from weld_msgs.qos import CAMERA_INFO, DIAGNOSTICS, IMAGE_RAW, SEAM_PATH, qos_fo
 from weld_sim import scene_renderer as sr
 
 from weld_perception.camera_model import load_camera_model
-from weld_perception.camera_node import camera_info_msg
+from weld_perception.camera_node import CameraNode, camera_info_msg
 from weld_perception.image_conversion import fill_image_msg
 from weld_perception.seam_detector_node import SeamDetectorNode
 
@@ -135,3 +138,36 @@ def test_topic_intrinsics_are_checked_against_the_image(rig, frame):
     got = r.seam_for(frame.image, 2)
     assert not got.found and 'image 1280x1024 px does not fit the calibration 1920x1080' \
         in got.reason
+
+
+@pytest.mark.parametrize('params, reason', [
+    (dict(calibration_file='/nonexistent/camera.yaml'),
+     'calibration file /nonexistent/camera.yaml does not exist'),
+    (dict(width=1920, height=1080),
+     'image 1920x1080 px does not fit the calibration 1280x1024')])
+def test_camera_node_publishes_no_camera_info_it_cannot_stand_behind(ros_context, tmp_path,
+                                                                     params, reason):
+    import cv2
+    video = tmp_path / 'cell.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'MJPG'), 10.0, (320, 256))
+    for _ in range(5):
+        writer.write(np.full((256, 320, 3), 90, np.uint8))
+    writer.release()
+    overrides = [Parameter(k, value=v) for k, v in dict(source=str(video), fps=20.0,
+                                                         **params).items()]
+    camera = CameraNode(context=ros_context.context, parameter_overrides=overrides)
+    ros_context.executor.add_node(camera)
+    try:
+        node = ros_context.node
+        images, infos, diags = [], [], []
+        node.create_subscription(Image, IMAGE_RAW, images.append, qos_for(IMAGE_RAW))
+        node.create_subscription(CameraInfo, CAMERA_INFO, infos.append, qos_for(CAMERA_INFO))
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS, diags.append,
+                                 qos_for(DIAGNOSTICS))
+        assert ros_context.spin_until(lambda: len(images) >= 5 and len(diags) >= 2, 20.0)
+        assert infos == []
+        status = diags[-1].status[0]
+        assert status.level == DiagnosticStatus.ERROR and reason in status.message
+    finally:
+        ros_context.executor.remove_node(camera)
+        camera.destroy_node()

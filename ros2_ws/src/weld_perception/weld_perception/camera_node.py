@@ -6,6 +6,11 @@ the source delivers another, and publishes /camera/image_raw with the calibrated
 /camera/camera_info of the same stamp (sensor-data QoS). Files are paced at ``fps`` and loop
 when ``loop`` is true. A source that fails or disappears is reported (log and /diagnostics) and
 reopened every ``reopen_period`` seconds until it is back.
+
+A calibration file that cannot be loaded, or whose size is neither the published size nor an
+exact n x n binning of it (camera_model.fit_camera_to_image), is never replaced by the package
+default nor scaled to fit: frames are still published, but no /camera/camera_info, and
+/diagnostics is ERROR with the reason.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from weld_msgs.qos import CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, qos_for
 
-from weld_perception.camera_model import CameraModelError, load_camera_model
+from weld_perception.camera_model import (CameraModelError, fit_camera_to_image,
+                                          load_camera_model)
 from weld_perception.image_conversion import fill_compressed_msg, fill_image_msg
 
 
@@ -88,22 +94,20 @@ class CameraNode(Node):
         self.reopen_period = float(g('reopen_period').value)
         self.publish_compressed = bool(g('publish_compressed').value)
         calib = str(g('calibration_file').value)
+        self.info = None               # no camera_info at all rather than a wrong one
+        self.calibration_error = ''
         try:
             model = load_camera_model(camera_info=calib or None)
+            fit = fit_camera_to_image(model, *self.size)
+            if not fit.ok:
+                raise CameraModelError(f'{calib or "package camera_info.yaml"}: {fit.reason}')
+            if fit.note:
+                self.get_logger().info(fit.note)
+            self.info = camera_info_msg(fit.camera, self.frame_id)
         except CameraModelError as exc:
-            self.get_logger().error(f'calibration: {exc}; using the package default')
-            model = load_camera_model()
-        if (model.width, model.height) != self.size:
-            sx, sy = self.size[0] / model.width, self.size[1] / model.height
-            k = model.camera_matrix.copy()
-            k[0, :] *= sx
-            k[1, :] *= sy
-            import dataclasses
-            model = dataclasses.replace(model, width=self.size[0], height=self.size[1],
-                                        camera_matrix=k)
-            self.get_logger().warning(f'calibration is for another size; intrinsics scaled '
-                                      f'to {self.size[0]}x{self.size[1]}')
-        self.info = camera_info_msg(model, self.frame_id)
+            self.calibration_error = f'calibration: {exc}'
+            self.get_logger().error(f'{self.calibration_error}; publishing frames without '
+                                    '/camera/camera_info')
         self.image_pub = self.create_publisher(Image, IMAGE_RAW, qos_for(IMAGE_RAW))
         self.info_pub = self.create_publisher(CameraInfo, CAMERA_INFO, qos_for(CAMERA_INFO))
         self.comp_pub = self.create_publisher(CompressedImage, IMAGE_COMPRESSED,
@@ -186,9 +190,10 @@ class CameraNode(Node):
         img.header.stamp = stamp
         img.header.frame_id = self.frame_id
         fill_image_msg(img, frame, 'bgr8' if frame.ndim == 3 else 'mono8')
-        self.info.header.stamp = stamp
         self.image_pub.publish(img)
-        self.info_pub.publish(self.info)
+        if self.info is not None:
+            self.info.header.stamp = stamp
+            self.info_pub.publish(self.info)
         if self.comp_pub is not None:
             comp = CompressedImage()
             comp.header = img.header
@@ -205,6 +210,9 @@ class CameraNode(Node):
         status.message = {'streaming': 'streaming', 'opening': 'opening the source',
                           'unavailable': f'cannot open {self.source}',
                           'lost': f'{self.source} disappeared; reopening'}[self.state]
+        if self.calibration_error:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f'{status.message}; no camera_info: {self.calibration_error}'
         status.values = [KeyValue(key='frames_published', value=str(self.frames)),
                          KeyValue(key='outages', value=str(self.outages)),
                          KeyValue(key='state', value=self.state)]
