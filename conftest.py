@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
 import pathlib
 import signal
@@ -24,28 +23,11 @@ import time
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent
-_domain_lock = None
-
-
-def _claim_domain_id() -> int:
-    """Lock and return a ROS domain id in 20..99 that no other test run on this machine holds."""
-    global _domain_lock
-    start = os.getpid() % 80
-    for k in range(80):
-        domain = 20 + (start + k) % 80
-        handle = open(f'/tmp/weld_stack_ros_domain_{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _domain_lock = handle
-        return domain
-    raise RuntimeError('no free ROS_DOMAIN_ID in 20..99: 80 test runs at once?')
 
 
 def pytest_configure(config):
-    os.environ['ROS_DOMAIN_ID'] = str(_claim_domain_id())
+    from weld_supervisor.ros_domain import claim_domain_id
+    os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_STATIC_PEERS', None)
 
@@ -223,5 +205,5 @@ def welder(spawn, tmp_path):
 
 @pytest.fixture
 def arm():
-    from weld_kinematics.arm_model import load_arm
+    from weld_geometry.arm_model import load_arm
     return load_arm()

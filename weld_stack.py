@@ -18,164 +18,15 @@ shutdown in every case: arc off first, then motion, then the other nodes.
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import os
 import pathlib
-import signal
-import subprocess
 import sys
 import tempfile
 
+# The options and main() only; the machinery (process graph, node processes, pre-flight checks,
+# monitor node, supervisor and exit codes, report) is the weld_supervisor package.
 ROOT = pathlib.Path(__file__).resolve().parent
-INSTALL = ROOT / 'ros2_ws' / 'install'
-SOURCE = ROOT / 'ros2_ws' / 'src'
 DEFAULT_BAG = ROOT / 'bags' / 'oblique.mcap'
 DEFAULT_REPORT = ROOT / 'reports' / 'demo'
-
-EXIT_REFUSED = 2   # the other exit codes belong to weld_supervisor, which runs the graph
-
-
-class StackError(Exception):
-    """The stack cannot start as asked; the text says what to change."""
-
-
-@dataclasses.dataclass
-class NodeSpec:
-    """One process of the graph."""
-
-    name: str                 # as in --only, and the ROS node name to wait for ('' = none)
-    package: str
-    executable: str
-    args: list[str]
-    ros_node: str = ''        # node name in the ROS graph, when it is a ROS node
-    params: bool = True       # takes --ros-args --params-file <package config>
-
-
-def executable_path(package: str, executable: str) -> pathlib.Path:
-    path = INSTALL / package / 'lib' / package / executable
-    if not path.exists():
-        raise StackError(f'{package}/{executable} is not installed ({path}); run make setup')
-    return path
-
-
-def node_command(spec: NodeSpec, user_params: pathlib.Path | None,
-                 overrides: dict[str, str]) -> list[str]:
-    cmd = [sys.executable, str(executable_path(spec.package, spec.executable)), *spec.args]
-    if spec.ros_node:
-        ros = ['--ros-args', '-r', f'__node:={spec.ros_node}']
-        config = SOURCE / spec.package / 'config' / f'{spec.executable}.yaml'
-        if spec.params and config.is_file():
-            ros += ['--params-file', str(config)]
-        if user_params:
-            ros += ['--params-file', str(user_params)]
-        for key, value in overrides.items():
-            ros += ['-p', f'{key}:={value}']
-        cmd += ros
-    return cmd
-
-
-def build_graph(args: argparse.Namespace, run_dir: pathlib.Path) -> list[tuple[NodeSpec, dict]]:
-    """The processes to start, in start order (hardware and driver first, camera last)."""
-    servo_port = str(run_dir / 'ttyWELD0') if args.sim else args.port
-    torch_port = str(run_dir / 'ttyTORCH0') if args.sim else args.torch_port
-    graph: list[tuple[NodeSpec, dict]] = []
-    if args.sim:
-        graph.append((NodeSpec('servo_bus_sim', 'weld_sim', 'servo_bus_sim',
-                               ['--link', servo_port, '--control', str(run_dir / 'bus.sock')]),
-                      {}))
-        graph.append((NodeSpec('welder_sim', 'weld_sim', 'welder_sim',
-                               ['--link', torch_port, '--control', str(run_dir / 'welder.sock')]),
-                      {}))
-    # The simulated welder sits behind the same relay-board protocol as the real torch, so the
-    # driver runs the hardware code path in simulation too; only the port names differ.
-    driver = {'port': servo_port, 'torch_backend': 'relay', 'torch_port': torch_port,
-              'auto_start': 'false'}
-    graph.append((NodeSpec('weld_driver', 'weld_driver', 'weld_driver', [],
-                           ros_node='weld_driver'), driver))
-    graph.append((NodeSpec('trajectory_planner', 'weld_kinematics', 'trajectory_planner', [],
-                           ros_node='trajectory_planner'),
-                  {'travel_speed': str(args.travel_speed)} if args.travel_speed else {}))
-    graph.append((NodeSpec('anfis_ik', 'weld_anfis', 'anfis_ik', [], ros_node='anfis_ik'), {}))
-    graph.append((NodeSpec('seam_detector', 'weld_perception', 'seam_detector', [],
-                           ros_node='seam_detector'), {}))
-    if args.camera:
-        graph.append((NodeSpec('camera_node', 'weld_perception', 'camera_node', [],
-                               ros_node='camera_node'), {'source': args.camera}))
-    else:
-        player_args = [str(args.bag), '--loop', '--restamp']
-        graph.append((NodeSpec('bag_player', 'weld_bags', 'bag_player', player_args,
-                               ros_node='bag_player', params=False), {}))
-    if args.record:
-        graph.append((NodeSpec('bag_recorder', 'weld_bags', 'bag_recorder',
-                               ['-o', str(args.record), '--all'], ros_node='bag_recorder',
-                               params=False), {}))
-    if args.only:
-        wanted = set(args.only)
-        known = {spec.name for spec, _ in graph}
-        unknown = wanted - known
-        if unknown:
-            raise StackError(f'--only {",".join(sorted(unknown))}: not in this graph; '
-                             f'nodes are {", ".join(spec.name for spec, _ in graph)}')
-        graph = [(spec, ov) for spec, ov in graph if spec.name in wanted]
-    return graph
-
-
-def preflight(args: argparse.Namespace) -> None:
-    """Refuse to start on a missing or mismatched file, naming it."""
-    from weld_kinematics.arm_model import load_arm
-    if args.hardware:
-        if not args.port:
-            raise StackError('--hardware needs --port (the servo bus, e.g. /dev/ttyUSB0)')
-        if not args.torch_port:
-            raise StackError('--hardware needs --torch-port (the torch relay board)')
-    arm = load_arm()
-    if args.bag is not None and not args.camera and not args.bag.is_file():
-        raise StackError(f'--bag {args.bag}: no such file (bundled bags are in {ROOT / "bags"})')
-    if args.params is not None and not args.params.is_file():
-        raise StackError(f'--params {args.params}: no such file')
-    from weld_anfis.ik_model import IKModel, default_model_file
-    IKModel.load(default_model_file(), arm)     # refuses a model trained for another arm
-    from weld_perception.camera_model import load_camera_model
-    camera = load_camera_model()
-    if abs(camera.plate_surface_z - arm.plate_surface_z) > 1e-6:
-        raise StackError(f'calibration plate_surface_z {camera.plate_surface_z} m does not match '
-                         f'the arm file {arm.source} ({arm.plate_surface_z} m)')
-
-
-class Child:
-    """A started node process; its output goes to a log file in the run folder."""
-
-    def __init__(self, spec: NodeSpec, cmd: list[str], log_dir: pathlib.Path):
-        self.spec = spec
-        self.log_path = log_dir / f'{spec.name}.log'
-        self._log = open(self.log_path, 'wb')
-        # A session of its own: Ctrl-C reaches only this script, which stops the children in
-        # a safe order (driver first, so the arc goes off before anything else stops).
-        self.popen = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
-                                      start_new_session=True, cwd=ROOT)
-
-    def alive(self) -> bool:
-        return self.popen.poll() is None
-
-    def tail(self, lines: int = 15) -> str:
-        self._log.flush()
-        text = self.log_path.read_text(errors='replace').splitlines()
-        return '\n'.join('    ' + line for line in text[-lines:])
-
-    def stop(self, timeout: float) -> int | None:
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.popen.send_signal(signal.SIGTERM)
-                try:
-                    self.popen.wait(3.0)
-                except subprocess.TimeoutExpired:
-                    os.killpg(self.popen.pid, signal.SIGKILL)
-                    self.popen.wait(3.0)
-        self._log.close()
-        return self.popen.returncode
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -236,19 +87,25 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    from weld_supervisor.errors import StackError
+    from weld_supervisor.graph import build_graph
+    from weld_supervisor.options import StackOptions
+    from weld_supervisor.preflight import preflight
+    from weld_supervisor.processes import node_command
+    from weld_supervisor.supervisor import EXIT_REFUSED, Supervisor
+    options = StackOptions.from_namespace(args)
     try:
-        preflight(args)
+        preflight(options, bundled_bags=ROOT / 'bags')
         run_dir = pathlib.Path(tempfile.mkdtemp(prefix='weld_stack_'))
-        graph = build_graph(args, run_dir)
-        commands = [(spec, node_command(spec, args.params, ov)) for spec, ov in graph]
+        graph = build_graph(options, run_dir)
+        commands = [(spec, node_command(spec, options.params, ov)) for spec, ov in graph]
     except StackError as exc:
         print(f'weld_stack: refused to start: {exc}', file=sys.stderr)
         return EXIT_REFUSED
     except Exception as exc:  # a model or calibration file that does not match, named in exc
         print(f'weld_stack: refused to start: {type(exc).__name__}: {exc}', file=sys.stderr)
         return EXIT_REFUSED
-    from weld_supervisor import Supervisor
-    return Supervisor(args, commands, run_dir, Child).run()
+    return Supervisor(options, commands, run_dir, cwd=ROOT).run()
 
 
 if __name__ == '__main__':

@@ -31,7 +31,6 @@ import numpy as np
 import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / 'ros2_ws' / 'src' / 'weld_driver'))
 
 from weld_kinematics.arm_model import load_arm  # noqa: E402
 
@@ -52,7 +51,7 @@ class Sim:
         self.proc = subprocess.Popen([sys.executable, '-m', 'weld_sim.servo_bus_sim',
                                       '--link', self.port, '--control', self.sock],
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                     env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+                                     env=os.environ)
         deadline = time.monotonic() + 20
         while not (os.path.exists(self.port) and os.path.exists(self.sock)):
             if time.monotonic() > deadline or self.proc.poll() is not None:

@@ -26,10 +26,12 @@ import time
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from weld_supervisor.graph import build_graph
+from weld_supervisor.options import StackOptions
+from weld_supervisor.processes import NodeProcess, node_command
 
-import weld_stack  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+DEFAULT_BAG = ROOT / 'bags' / 'oblique.mcap'     # the demo's bag (weld_stack.py's default)
 
 
 def measure_latency(bag: pathlib.Path, frames: int, timeout: float, rate: float) -> dict:
@@ -40,17 +42,17 @@ def measure_latency(bag: pathlib.Path, frames: int, timeout: float, rate: float)
     from weld_kinematics.trajectory_wire import stamp_of
     from weld_msgs.msg import WeldTrajectory
 
-    args = weld_stack.parse_args(['--bag', str(bag), '--only',
-                                  'bag_player,seam_detector,anfis_ik,trajectory_planner'])
+    options = StackOptions(bag=bag, only=['bag_player', 'seam_detector', 'anfis_ik',
+                                          'trajectory_planner'])
     run_dir = pathlib.Path(tempfile.mkdtemp(prefix='bench_e2e_'))
-    graph = weld_stack.build_graph(args, run_dir)
+    graph = build_graph(options, run_dir)
     for spec, overrides in graph:
         if spec.name == 'trajectory_planner':
             # One trajectory per camera frame, even when the seam has not moved.
             overrides['publish_unchanged'] = 'true'
         if spec.name == 'bag_player':
             spec.args += ['--rate', str(rate)]
-    children = [weld_stack.Child(spec, weld_stack.node_command(spec, None, ov), run_dir)
+    children = [NodeProcess(spec, node_command(spec, None, ov), run_dir, cwd=ROOT)
                 for spec, ov in graph]
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -126,7 +128,7 @@ def measure_weld(bag: pathlib.Path) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--bag', type=pathlib.Path, default=weld_stack.DEFAULT_BAG)
+    parser.add_argument('--bag', type=pathlib.Path, default=DEFAULT_BAG)
     parser.add_argument('--frames', type=int, default=300,
                         help='trajectories to time after a warm-up of 10')
     parser.add_argument('--timeout', type=float, default=60.0, help='[s] for the latency part')

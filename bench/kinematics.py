@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import pathlib
 import shutil
 import signal
 import statistics
@@ -84,9 +83,8 @@ def node_latency(arm: ArmModel, seam_q: np.ndarray, frames: int) -> dict[str, fl
     from weld_kinematics.trajectory_wire import stamp_of
 
     # The test harness's domain claim, so a concurrent test run never hears this one.
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
-    from conftest import _claim_domain_id
-    env = dict(os.environ, ROS_DOMAIN_ID=str(_claim_domain_id()),
+    from weld_supervisor.ros_domain import claim_domain_id
+    env = dict(os.environ, ROS_DOMAIN_ID=str(claim_domain_id()),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     os.environ.update(env)
     exe = shutil.which('trajectory_planner')

@@ -15,16 +15,15 @@ import pathlib
 
 import numpy as np
 
-from weld_kinematics.arm_model import load_arm
-from weld_kinematics.kinematics import forward_position
-from weld_kinematics.path_metrics import distance_to_polyline, quantization_floor_rms
-from weld_msgs.msg import ExecutionState
+from weld_geometry.arm_model import load_arm
+from weld_geometry.forward_kinematics import forward_position
+from weld_geometry.path_metrics import distance_to_polyline, quantization_floor_rms
+from weld_msgs.msg import ExecutionState, SeamPath
+
+from weld_supervisor.errors import ReportError
+from weld_supervisor.records import Records
 
 EXECUTING_OR_AFTER = (ExecutionState.STATE_EXECUTING, ExecutionState.STATE_DONE)
-
-
-class ReportError(Exception):
-    """Not enough was recorded to report on the weld; the text says what is missing."""
 
 
 def _seconds(duration) -> float:
@@ -49,7 +48,7 @@ def arc_length_coordinate(points: np.ndarray, polyline: np.ndarray) -> np.ndarra
     return start[k] + t[np.arange(len(points)), k] * seg_len[k]
 
 
-def analyse(records, weld_seam, started_at_ns: int) -> dict:
+def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
     """Everything the report shows, as arrays and numbers; raises ReportError when unable."""
     arm = load_arm()
     with records.lock:
@@ -206,7 +205,7 @@ def write_figure(result: dict, path: pathlib.Path) -> None:
     plt.close(fig)
 
 
-def write_report(records, weld_seam, out_dir: pathlib.Path, started_at_ns: int) -> dict:
+def write_report(records: Records, weld_seam: SeamPath, out_dir: pathlib.Path, started_at_ns: int) -> dict:
     """Analyse the recorded weld, write summary.json and report.png into out_dir."""
     result = analyse(records, weld_seam, started_at_ns)
     out_dir = pathlib.Path(out_dir)

@@ -1,0 +1,83 @@
+"""The process graph and each node's command line (pure: no process is started)."""
+
+from __future__ import annotations
+
+import pathlib
+
+import pytest
+
+from weld_supervisor.errors import StackError
+from weld_supervisor.graph import build_graph
+from weld_supervisor.options import StackOptions
+from weld_supervisor.processes import NodeSpec, executable_path, node_command
+
+
+def names(graph) -> list[str]:
+    return [spec.name for spec, _ in graph]
+
+
+def test_the_sim_graph_starts_the_simulators_and_driver_first_and_the_camera_last(tmp_path):
+    graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap'), tmp_path)
+    assert names(graph) == ['servo_bus_sim', 'welder_sim', 'weld_driver', 'trajectory_planner',
+                            'anfis_ik', 'seam_detector', 'bag_player']
+    driver = graph[2][1]
+    assert driver['port'] == str(tmp_path / 'ttyWELD0')
+    assert driver['torch_port'] == str(tmp_path / 'ttyTORCH0')
+    assert driver['torch_backend'] == 'relay' and driver['auto_start'] == 'false'
+    assert graph[0][0].link() == tmp_path / 'ttyWELD0'
+    assert graph[-1][0].args == [str(tmp_path / 'a.mcap'), '--loop', '--restamp']
+
+
+def test_hardware_uses_the_given_ports_and_no_simulator(tmp_path):
+    graph = build_graph(StackOptions(camera='/dev/video0', sim=False, hardware=True,
+                                     port='/dev/ttyUSB0', torch_port='/dev/ttyUSB1'), tmp_path)
+    assert names(graph) == ['weld_driver', 'trajectory_planner', 'anfis_ik', 'seam_detector',
+                            'camera_node']
+    assert graph[0][1]['port'] == '/dev/ttyUSB0' and graph[0][1]['torch_port'] == '/dev/ttyUSB1'
+    assert graph[-1][1] == {'source': '/dev/video0'}
+
+
+def test_travel_speed_and_record_reach_their_nodes(tmp_path):
+    graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap', travel_speed=0.02,
+                                     record=tmp_path / 'out.mcap'), tmp_path)
+    by_name = {spec.name: (spec, ov) for spec, ov in graph}
+    assert by_name['trajectory_planner'][1] == {'travel_speed': '0.02'}
+    assert by_name['bag_recorder'][0].args == ['-o', str(tmp_path / 'out.mcap'), '--all']
+
+
+def test_only_keeps_the_named_nodes_in_start_order_and_refuses_an_unknown_one(tmp_path):
+    graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap',
+                                     only=['seam_detector', 'weld_driver']), tmp_path)
+    assert names(graph) == ['weld_driver', 'seam_detector']
+    with pytest.raises(StackError, match='--only seam_detektor: not in this graph'):
+        build_graph(StackOptions(bag=tmp_path / 'a.mcap', only=['seam_detektor']), tmp_path)
+
+
+def test_a_node_command_has_its_defaults_then_the_user_file_then_the_overrides(tmp_path):
+    spec = NodeSpec('trajectory_planner', 'weld_kinematics', 'trajectory_planner', [],
+                    ros_node='trajectory_planner')
+    user = tmp_path / 'user.yaml'
+    cmd = node_command(spec, user, {'travel_speed': '0.02'})
+    assert cmd[1] == str(executable_path('weld_kinematics', 'trajectory_planner'))
+    ros = cmd[cmd.index('--ros-args'):]
+    files = [ros[k + 1] for k, a in enumerate(ros) if a == '--params-file']
+    assert pathlib.Path(files[0]).name == 'trajectory_planner.yaml'
+    assert files[1] == str(user)
+    assert ros[-2:] == ['-p', 'travel_speed:=0.02']
+    assert ros.index(str(user)) < ros.index('-p')
+    assert ['-r', '__node:=trajectory_planner'] == ros[1:3]
+
+
+def test_a_node_without_package_params_and_a_plain_process_get_none(tmp_path):
+    player = NodeSpec('bag_player', 'weld_bags', 'bag_player', ['x.mcap'], ros_node='bag_player',
+                      params=False)
+    assert '--params-file' not in node_command(player, None, {})
+    sim = NodeSpec('welder_sim', 'weld_sim', 'welder_sim', ['--link', 'l'])
+    assert '--ros-args' not in node_command(sim, tmp_path / 'user.yaml', {'a': '1'})
+
+
+def test_a_missing_executable_is_named():
+    with pytest.raises(StackError, match='weld_sim/no_such_node is not installed'):
+        executable_path('weld_sim', 'no_such_node')
+    with pytest.raises(StackError, match='package weld_nothing is not installed'):
+        executable_path('weld_nothing', 'x')

@@ -1,0 +1,56 @@
+"""NodeProcess: a real child process, its log, its device link and its stop sequence."""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+from weld_supervisor.processes import NodeProcess, NodeSpec
+
+# Prints, makes its --link file, and ends cleanly on SIGINT (or ignores it, with 'stubborn').
+CHILD = '''
+import pathlib, signal, sys, time
+print('child up', flush=True)
+if '--link' in sys.argv:
+    pathlib.Path(sys.argv[sys.argv.index('--link') + 1]).write_text('')
+if 'stubborn' in sys.argv:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+try:
+    time.sleep(60)
+except KeyboardInterrupt:
+    print('child stopped', flush=True)
+'''
+
+
+def start(tmp_path, *args) -> NodeProcess:
+    spec = NodeSpec('child', 'none', 'none', list(args))
+    return NodeProcess(spec, [sys.executable, '-c', CHILD, *args], tmp_path, cwd=tmp_path)
+
+
+def test_a_child_logs_to_its_file_makes_its_link_and_ends_on_sigint(tmp_path):
+    child = start(tmp_path, '--link', str(tmp_path / 'tty0'))
+    assert child.wait_for_link(timeout=30.0)
+    assert child.alive()
+    assert child.stop(timeout=30.0) in (0, -signal.SIGINT)
+    assert not child.alive()
+    log = (tmp_path / 'child.log').read_text()
+    assert 'child up' in log and 'child stopped' in log
+
+
+def test_a_child_that_ignores_sigint_and_sigterm_is_killed(tmp_path):
+    child = start(tmp_path, '--link', str(tmp_path / 'tty0'), 'stubborn')
+    assert child.wait_for_link(timeout=30.0)
+    assert child.stop(timeout=0.5) == -signal.SIGKILL
+
+
+def test_a_child_that_dies_before_its_link_is_reported_without_waiting_out_the_timeout(
+        tmp_path):
+    spec = NodeSpec('child', 'none', 'none', ['--link', str(tmp_path / 'never')])
+    child = NodeProcess(spec, [sys.executable, '-c', 'print("boom"); raise SystemExit(3)'],
+                        tmp_path)
+    assert not child.wait_for_link(timeout=60.0)
+    child.popen.wait(30.0)
+    assert child.popen.returncode == 3
+    assert '    boom' in child.tail()
+    child.stop(timeout=1.0)

@@ -1,0 +1,58 @@
+"""The process graph of a run: which nodes start, in which order (simulators and driver first,
+the camera source last), with which arguments and parameter overrides."""
+
+from __future__ import annotations
+
+import pathlib
+
+from weld_supervisor.errors import StackError
+from weld_supervisor.options import StackOptions
+from weld_supervisor.processes import NodeSpec
+
+Graph = list[tuple[NodeSpec, dict[str, str]]]   # (process, its -p overrides), in start order
+
+
+def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
+    """The processes to start, in start order (hardware and driver first, camera last)."""
+    servo_port = str(run_dir / 'ttyWELD0') if options.sim else options.port
+    torch_port = str(run_dir / 'ttyTORCH0') if options.sim else options.torch_port
+    graph: Graph = []
+    if options.sim:
+        graph.append((NodeSpec('servo_bus_sim', 'weld_sim', 'servo_bus_sim',
+                               ['--link', servo_port, '--control', str(run_dir / 'bus.sock')]),
+                      {}))
+        graph.append((NodeSpec('welder_sim', 'weld_sim', 'welder_sim',
+                               ['--link', torch_port, '--control', str(run_dir / 'welder.sock')]),
+                      {}))
+    # The simulated welder sits behind the same relay-board protocol as the real torch, so the
+    # driver runs the hardware code path in simulation too; only the port names differ.
+    driver = {'port': servo_port, 'torch_backend': 'relay', 'torch_port': torch_port,
+              'auto_start': 'false'}
+    graph.append((NodeSpec('weld_driver', 'weld_driver', 'weld_driver', [],
+                           ros_node='weld_driver'), driver))
+    graph.append((NodeSpec('trajectory_planner', 'weld_kinematics', 'trajectory_planner', [],
+                           ros_node='trajectory_planner'),
+                  {'travel_speed': str(options.travel_speed)} if options.travel_speed else {}))
+    graph.append((NodeSpec('anfis_ik', 'weld_anfis', 'anfis_ik', [], ros_node='anfis_ik'), {}))
+    graph.append((NodeSpec('seam_detector', 'weld_perception', 'seam_detector', [],
+                           ros_node='seam_detector'), {}))
+    if options.camera:
+        graph.append((NodeSpec('camera_node', 'weld_perception', 'camera_node', [],
+                               ros_node='camera_node'), {'source': options.camera}))
+    else:
+        player_args = [str(options.bag), '--loop', '--restamp']
+        graph.append((NodeSpec('bag_player', 'weld_bags', 'bag_player', player_args,
+                               ros_node='bag_player', params=False), {}))
+    if options.record:
+        graph.append((NodeSpec('bag_recorder', 'weld_bags', 'bag_recorder',
+                               ['-o', str(options.record), '--all'], ros_node='bag_recorder',
+                               params=False), {}))
+    if options.only:
+        wanted = set(options.only)
+        known = {spec.name for spec, _ in graph}
+        unknown = wanted - known
+        if unknown:
+            raise StackError(f'--only {",".join(sorted(unknown))}: not in this graph; '
+                             f'nodes are {", ".join(spec.name for spec, _ in graph)}')
+        graph = [(spec, ov) for spec, ov in graph if spec.name in wanted]
+    return graph

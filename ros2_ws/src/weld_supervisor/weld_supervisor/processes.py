@@ -1,0 +1,123 @@
+"""Node processes: what one process of the graph is, its command line (the package's config,
+then the user's parameter file, then the run's overrides), starting it with its output in a log
+file, watching it and stopping it."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+from weld_supervisor.errors import StackError
+
+
+@dataclasses.dataclass
+class NodeSpec:
+    """One process of the graph."""
+
+    name: str                 # as in --only, and the log file's name
+    package: str
+    executable: str
+    args: list[str]
+    ros_node: str = ''        # node name in the ROS graph, when it is a ROS node ('' = none)
+    params: bool = True       # takes --ros-args --params-file <package config>
+
+    def link(self) -> pathlib.Path | None:
+        """The device link a simulator makes (its --link argument), or None."""
+        if '--link' in self.args:
+            return pathlib.Path(self.args[self.args.index('--link') + 1])
+        return None
+
+
+def executable_path(package: str, executable: str) -> pathlib.Path:
+    """The installed executable of a package (as `ros2 run` finds it)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = pathlib.Path(get_package_prefix(package))
+    except PackageNotFoundError:
+        raise StackError(f'package {package} is not installed; run make setup') from None
+    path = prefix / 'lib' / package / executable
+    if not path.exists():
+        raise StackError(f'{package}/{executable} is not installed ({path}); run make setup')
+    return path
+
+
+def package_config(package: str, executable: str) -> pathlib.Path | None:
+    """The package's parameter defaults for this executable (config/<executable>.yaml)."""
+    from ament_index_python.packages import get_package_share_directory
+    path = pathlib.Path(get_package_share_directory(package)) / 'config' / f'{executable}.yaml'
+    return path if path.is_file() else None
+
+
+def node_command(spec: NodeSpec, user_params: pathlib.Path | None,
+                 overrides: dict[str, str]) -> list[str]:
+    """The command line of one node: its defaults, the user's YAML over them, then overrides."""
+    cmd = [sys.executable, str(executable_path(spec.package, spec.executable)), *spec.args]
+    if spec.ros_node:
+        ros = ['--ros-args', '-r', f'__node:={spec.ros_node}']
+        config = package_config(spec.package, spec.executable) if spec.params else None
+        if config is not None:
+            ros += ['--params-file', str(config)]
+        if user_params:
+            ros += ['--params-file', str(user_params)]
+        for key, value in overrides.items():
+            ros += ['-p', f'{key}:={value}']
+        cmd += ros
+    return cmd
+
+
+class NodeProcess:
+    """A started node process; its output goes to <log_dir>/<name>.log."""
+
+    def __init__(self, spec: NodeSpec, cmd: list[str], log_dir: pathlib.Path,
+                 cwd: pathlib.Path | None = None):
+        self.spec = spec
+        self.log_path = log_dir / f'{spec.name}.log'
+        self._log = open(self.log_path, 'wb')
+        # A session of its own: Ctrl-C reaches only the entry script, which stops the children
+        # in a safe order (driver first, so the arc goes off before anything else stops).
+        self.popen = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
+                                      start_new_session=True, cwd=cwd)
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def tail(self, lines: int = 15) -> str:
+        """The last lines of its log, indented for an error message."""
+        self._log.flush()
+        text = self.log_path.read_text(errors='replace').splitlines()
+        return '\n'.join('    ' + line for line in text[-lines:])
+
+    def wait_for_link(self, timeout: float = 10.0) -> bool:
+        """Wait until the device link of a simulator exists; True at once for other nodes."""
+        link = self.spec.link()
+        if link is None:
+            return True
+        deadline = time.monotonic() + timeout
+        while not link.exists() and self.alive() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        return link.exists()
+
+    def stop(self, timeout: float) -> int | None:
+        """SIGINT, then SIGTERM after timeout [s], then SIGKILL to its group; the exit code."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.send_signal(signal.SIGTERM)
+                try:
+                    self.popen.wait(3.0)
+                except subprocess.TimeoutExpired:
+                    os.killpg(self.popen.pid, signal.SIGKILL)
+                    self.popen.wait(3.0)
+        self._log.close()
+        return self.popen.returncode

@@ -1,0 +1,69 @@
+"""What the monitor node heard during a run: the records the status line, the exit code and the
+weld report are made from (no rclpy; the message classes only)."""
+
+from __future__ import annotations
+
+import collections
+import threading
+
+from sensor_msgs.msg import Image
+from weld_msgs.msg import ExecutionState, SeamPath, TorchState, WeldTrajectory
+
+EXEC_NAMES = {v: k[len('STATE_'):] for k, v in vars(ExecutionState).items()
+              if k.startswith('STATE_') and isinstance(v, int)}
+TORCH_NAMES = {v: k[len('STATE_'):] for k, v in vars(TorchState).items()
+               if k.startswith('STATE_') and isinstance(v, int)}
+MAX_TRAJECTORIES = 200     # plans kept by stamp, so the report finds the one executed
+
+
+def stamp_ns(stamp) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class Records:
+    """Everything the monitor heard that the status line and the report need.
+
+    Written by the monitor's executor threads and read by the supervisor: hold `lock`.
+    Tuples: execution (stamp_ns, state, time_from_start [s], progress, plan_stamp_ns, reason),
+    joint_states (stamp_ns, positions [rad]), torch (stamp_ns, state, arc_on).
+    """
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.seam: SeamPath | None = None           # latest found seam
+        self.seam_msgs = 0
+        self.ground_truth: SeamPath | None = None
+        self.seam_image: Image | None = None
+        self.trajectories: collections.OrderedDict[int, WeldTrajectory] = \
+            collections.OrderedDict()
+        self.latest_plan: WeldTrajectory | None = None
+        self.execution: list[tuple[int, int, float, float, int, str]] = []
+        self.joint_states: list[tuple[int, list[float]]] = []
+        self.torch: list[tuple[int, int, bool]] = []
+
+    def add_seam(self, msg: SeamPath):
+        with self.lock:
+            self.seam_msgs += 1
+            if msg.found:
+                self.seam = msg
+
+    def add_plan(self, msg: WeldTrajectory):
+        with self.lock:
+            self.latest_plan = msg
+            self.trajectories[stamp_ns(msg.header.stamp)] = msg
+            while len(self.trajectories) > MAX_TRAJECTORIES:
+                self.trajectories.popitem(last=False)
+
+    def add_execution(self, msg: ExecutionState):
+        with self.lock:
+            self.execution.append((stamp_ns(msg.header.stamp), msg.state, msg.time_from_start,
+                                   msg.progress, stamp_ns(msg.plan_stamp), msg.reason))
+
+    def add_torch(self, msg: TorchState):
+        with self.lock:
+            self.torch.append((stamp_ns(msg.header.stamp), msg.state, msg.arc_on))
+
+    def add_joints(self, stamp, positions) -> None:
+        with self.lock:
+            self.joint_states.append((stamp_ns(stamp), list(positions)))

@@ -1,0 +1,251 @@
+"""The run of the stack: start the node processes, wait until they are up, watch the graph
+through the monitor node, start the weld, decide the exit code, and shut everything down in a
+safe order (arc off first: e-stop, then the driver, then the other nodes)."""
+
+from __future__ import annotations
+
+import pathlib
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from weld_msgs.msg import ExecutionState, SeamPath
+
+from weld_supervisor.monitor import Monitor
+from weld_supervisor.options import StackOptions
+from weld_supervisor.processes import NodeProcess, NodeSpec
+from weld_supervisor.records import EXEC_NAMES, TORCH_NAMES, Records
+
+# The exit codes of weld_stack.py (documented in its --help and the README).
+EXIT_OK = 0              # the weld is done (or a run without the driver stopped cleanly)
+EXIT_CHILD_DIED = 1      # a node process died or did not come up
+EXIT_REFUSED = 2         # refused to start: a bad option or file, before any process runs
+EXIT_ABORTED = 3         # the weld aborted (fault or e-stop)
+EXIT_TIMEOUT = 4         # no finished weld in --timeout
+EXIT_INTERRUPTED = 130   # Ctrl-C / SIGTERM
+
+SETTLE_S = 0.5           # [s] a seam must stay stable this long before an automatic start
+STOP_TIMEOUT_S = 8.0     # [s] a child gets this long to end after SIGINT
+LINK_TIMEOUT_S = 10.0    # [s] a simulator gets this long to make its device link
+
+
+class Supervisor:
+    """Starts the children, runs the status loop, decides the exit code, stops everything."""
+
+    def __init__(self, options: StackOptions, commands: list[tuple[NodeSpec, list[str]]],
+                 run_dir: pathlib.Path, cwd: pathlib.Path | None = None):
+        self.options = options
+        self.commands = commands
+        self.run_dir = run_dir
+        self.cwd = cwd
+        self.children: list[NodeProcess] = []
+        # Without the driver in this process group (--only), there is no weld to start or wait
+        # for here: the script watches and reports until it is stopped.
+        self.driver_here = any(spec.name == 'weld_driver' for spec, _ in commands)
+        self.records = Records()
+        self.interrupted = False
+        self.started_at: int | None = None     # [ns] wall clock of the start request
+        self.start_requested = False
+        self.weld_seam: SeamPath | None = None
+        self._stable_since: float | None = None
+        self._last_status = ''
+        self._last_print = 0.0
+
+    # --- processes --------------------------------------------------------------------------
+    def _start_children(self) -> int | None:
+        for spec, cmd in self.commands:
+            child = NodeProcess(spec, cmd, self.run_dir, cwd=self.cwd)
+            self.children.append(child)
+            print(f'weld_stack: started {spec.name} (pid {child.pid})', flush=True)
+            # A node that opens a device made by a simulator needs the device to exist first.
+            if not child.wait_for_link(LINK_TIMEOUT_S):
+                return self._child_failed(child, f'{spec.link()} did not appear')
+        return None
+
+    def _child_failed(self, child: NodeProcess, why: str) -> int:
+        print(f'weld_stack: {child.spec.name} {why}; its last output:\n{child.tail()}',
+              file=sys.stderr, flush=True)
+        return EXIT_CHILD_DIED
+
+    def _dead_child(self) -> NodeProcess | None:
+        return next((c for c in self.children if not c.alive()), None)
+
+    def _wait_until_up(self, monitor: Monitor) -> int | None:
+        wanted = {spec.ros_node for spec, _ in self.commands if spec.ros_node}
+        deadline = time.monotonic() + self.options.up_timeout
+        while True:
+            names = {name for name, _ in monitor.get_node_names_and_namespaces()}
+            missing = wanted - names
+            if not missing:
+                print(f'weld_stack: all {len(wanted)} nodes are up', flush=True)
+                return None
+            dead = self._dead_child()
+            if dead is not None:
+                return self._child_failed(dead, f'exited with code {dead.popen.returncode}')
+            if self.interrupted:
+                return EXIT_INTERRUPTED
+            if time.monotonic() > deadline:
+                print(f'weld_stack: nodes not up after {self.options.up_timeout:.0f} s: '
+                      f'{", ".join(sorted(missing))}', file=sys.stderr, flush=True)
+                for child in self.children:
+                    if child.spec.ros_node in missing:
+                        print(f'  {child.spec.name}:\n{child.tail()}', file=sys.stderr)
+                return EXIT_CHILD_DIED
+            time.sleep(0.1)
+
+    def _stop_children(self, monitor: Monitor | None):
+        """Arc off first: e-stop, then the driver, then everything else in reverse order."""
+        if monitor is not None:
+            try:
+                monitor.estop(True)
+                time.sleep(0.1)
+            except Exception:  # the context may already be gone; the driver stops safely anyway
+                pass
+        drivers = [c for c in self.children if c.spec.name == 'weld_driver']
+        rest = [c for c in reversed(self.children) if c.spec.name != 'weld_driver']
+        for child in drivers + rest:
+            code = child.stop(timeout=STOP_TIMEOUT_S)
+            if code not in (0, None, -signal.SIGINT, 130):
+                print(f'weld_stack: {child.spec.name} ended with code {code}', flush=True)
+
+    # --- the status loop --------------------------------------------------------------------
+    def _status(self) -> tuple[str, str, int | None]:
+        """The status line, the execution state name, and the exit code if the run is over."""
+        r = self.records
+        with r.lock:
+            seam, plan = r.seam, r.latest_plan
+            exec_state = r.execution[-1] if r.execution else None
+            torch = r.torch[-1] if r.torch else None
+            seam_msgs = r.seam_msgs
+        if seam is not None:
+            from weld_geometry.path_metrics import path_length
+            import numpy as np
+            pts = np.array([[p.x, p.y, p.z] for p in seam.points])
+            seam_txt = (f'seam {path_length(pts) * 1e3:.1f} mm '
+                        f'(conf {seam.confidence:.2f}, {seam.frames_used} frames)')
+        else:
+            seam_txt = f'seam not found ({seam_msgs} frames)' if seam_msgs else 'seam: waiting'
+        plan_txt = (f'plan {plan.trajectory.points[-1].time_from_start.sec} s '
+                    f'@ {plan.travel_speed * 1e3:.1f} mm/s' if plan and plan.trajectory.points
+                    else 'no plan')
+        state = EXEC_NAMES.get(exec_state[1], '?') if exec_state else 'no driver state'
+        progress = f' {exec_state[3] * 100:.0f}%' if exec_state else ''
+        arc = TORCH_NAMES.get(torch[1], '?') if torch else '?'
+        line = f'{seam_txt} | {plan_txt} | weld {state}{progress} | torch {arc}'
+        code = None
+        if exec_state and self.start_requested and exec_state[0] > self.started_at:
+            if exec_state[1] == ExecutionState.STATE_DONE:
+                code = EXIT_OK
+            elif exec_state[1] in (ExecutionState.STATE_ABORTED, ExecutionState.STATE_ESTOP):
+                print(f'\nweld_stack: weld {state}: {exec_state[5]}', flush=True)
+                code = EXIT_ABORTED
+        return line, state, code
+
+    def _print_status(self, line: str):
+        now = time.monotonic()
+        if sys.stdout.isatty():
+            sys.stdout.write('\r' + line[:160].ljust(160))
+            sys.stdout.flush()
+        elif line != self._last_status and now - self._last_print >= self.options.status_period:
+            print(line, flush=True)
+            self._last_status, self._last_print = line, now
+
+    def _maybe_start(self, monitor: Monitor):
+        """In auto mode, ask the driver to weld once the seam is stable and planned.
+
+        The planner does not replan a seam that has not moved, so the plan in hand may carry
+        the stamp of an earlier frame; it is the plan of the current seam once the seam has
+        stayed stable for SETTLE_S (time for a replan of the last change to arrive).
+        """
+        if self.options.start != 'auto' or self.start_requested:
+            return
+        r = self.records
+        with r.lock:
+            seam, plan = r.seam, r.latest_plan
+        if seam is None or seam.frames_used < self.options.stable_frames:
+            self._stable_since = None
+            return
+        now = time.monotonic()
+        if self._stable_since is None:
+            self._stable_since = now
+        if plan is None or now - self._stable_since < SETTLE_S:
+            return
+        monitor.request_start()
+        self.start_requested = True
+        self.started_at = time.time_ns() - 1
+        self.weld_seam = seam
+        print(f'\nweld_stack: seam stable over {seam.frames_used} frames; starting the weld',
+              flush=True)
+
+    # --- run --------------------------------------------------------------------------------
+    def _on_signal(self, signum, frame):
+        self.interrupted = True
+
+    def run(self) -> int:
+        """Run the graph to its end; the exit code (EXIT_*)."""
+        signal.signal(signal.SIGINT, self._on_signal)
+        signal.signal(signal.SIGTERM, self._on_signal)
+        rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        monitor = Monitor(self.records)
+        executor = MultiThreadedExecutor(num_threads=2)
+        executor.add_node(monitor)
+        spinner = threading.Thread(target=self._spin, args=(executor,), daemon=True)
+        spinner.start()
+        code = None
+        print(f'weld_stack: run folder {self.run_dir} (node logs, device links)', flush=True)
+        try:
+            code = self._start_children()
+            if code is None:
+                code = self._wait_until_up(monitor)
+            deadline = time.monotonic() + self.options.timeout
+            while code is None:
+                time.sleep(0.05)
+                if self.interrupted:
+                    code = EXIT_INTERRUPTED
+                    break
+                dead = self._dead_child()
+                if dead is not None:
+                    code = self._child_failed(dead, f'exited with code {dead.popen.returncode}')
+                    break
+                if self.driver_here:
+                    self._maybe_start(monitor)
+                line, _, code = self._status()
+                self._print_status(line)
+                if (code is None and self.driver_here and self.options.start == 'auto'
+                        and time.monotonic() > deadline):
+                    print(f'\nweld_stack: no finished weld after {self.options.timeout:.0f} s',
+                          file=sys.stderr)
+                    code = EXIT_TIMEOUT
+        finally:
+            if sys.stdout.isatty():
+                print()
+            self._stop_children(monitor)
+            executor.shutdown()
+            monitor.destroy_node()
+            rclpy.try_shutdown()
+        if self.start_requested:
+            self._report()
+        print(f'weld_stack: exit {code}; node logs in {self.run_dir}', flush=True)
+        return code
+
+    @staticmethod
+    def _spin(executor):
+        try:
+            executor.spin()
+        except (ExternalShutdownException, Exception):
+            pass
+
+    def _report(self):
+        from weld_supervisor import report
+        try:
+            summary = report.write_report(self.records, self.weld_seam, self.options.report,
+                                          self.started_at)
+        except report.ReportError as exc:
+            print(f'weld_stack: no report: {exc}', file=sys.stderr)
+            return
+        print(report.format_summary(summary), flush=True)
+        print(f'weld_stack: report in {self.options.report}/ (summary.json, report.png)',
+              flush=True)
