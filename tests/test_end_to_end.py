@@ -95,6 +95,18 @@ def test_refuses_hardware_without_a_port():
     assert '--hardware needs --port' in result.stderr
 
 
+def test_refuses_to_start_on_a_missing_calibration_file(tmp_path):
+    missing = tmp_path / 'no_calibration.yaml'
+    params = tmp_path / 'params.yaml'
+    params.write_text(f"seam_detector:\n  ros__parameters:\n    calibration_file: '{missing}'\n")
+    result = run_stack('--params', params, '--report', tmp_path / 'report')
+    assert result.returncode == 2, result.stdout[-3000:] + result.stderr[-3000:]
+    assert f'seam_detector calibration_file: calibration file {missing} does not exist' \
+        in result.stderr
+    assert started_pids(result.stdout + result.stderr) == []      # before any node started
+    assert 'Traceback' not in result.stderr
+
+
 class RunningStack:
     """weld_stack.py started in the background; its output goes to a file the test can read."""
 

@@ -30,3 +30,31 @@ def test_the_bundled_files_pass(tmp_path):
     bag = tmp_path / 'a.mcap'
     bag.write_bytes(b'')
     preflight(StackOptions(bag=bag, report=tmp_path / 'report'))
+
+
+@pytest.mark.parametrize('content, match', [
+    (None, 'does not exist'),
+    ('image_width: 1280\n', 'missing image_height'),
+    ('{{{', 'not valid YAML')])
+def test_a_bad_seam_detector_calibration_file_is_named(tmp_path, content, match):
+    bag = tmp_path / 'a.mcap'
+    bag.write_bytes(b'')
+    calibration = tmp_path / 'calibration.yaml'
+    if content is not None:
+        calibration.write_text(content)
+    params = tmp_path / 'p.yaml'
+    params.write_text('seam_detector:\n  ros__parameters:\n'
+                      f"    calibration_file: '{calibration}'\n")
+    with pytest.raises(StackError, match=f'--params {params}: seam_detector calibration_file: '
+                       f'.*{calibration}.*{match}'):
+        preflight(StackOptions(bag=bag, params=params))
+
+
+def test_a_good_calibration_file_in_params_passes(tmp_path):
+    from weld_perception.camera_model import load_camera_model, save_calibration
+    bag = tmp_path / 'a.mcap'
+    bag.write_bytes(b'')
+    calibration = save_calibration(load_camera_model(), tmp_path / 'calibration.yaml')
+    params = tmp_path / 'p.yaml'
+    params.write_text(f"/**:\n  ros__parameters:\n    calibration_file: '{calibration}'\n")
+    preflight(StackOptions(bag=bag, params=params))

@@ -26,8 +26,54 @@ def preflight(options: StackOptions, bundled_bags: pathlib.Path | None = None) -
         raise StackError(f'--params {options.params}: no such file')
     from weld_anfis.ik_model import IKModel, default_model_file
     IKModel.load(default_model_file(), arm)     # refuses a model trained for another arm
-    from weld_perception.camera_model import load_camera_model
-    camera = load_camera_model()
+    camera = _check_calibration(options)
     if abs(camera.plate_surface_z - arm.plate_surface_z) > 1e-6:
         raise StackError(f'calibration plate_surface_z {camera.plate_surface_z} m does not match '
                          f'the arm file {arm.source} ({arm.plate_surface_z} m)')
+
+
+def node_parameters(params_file: pathlib.Path, node: str) -> dict:
+    """The parameters a ROS parameter YAML gives one node: its '/**' block, then its own
+    ('node' or '/node'), as rcl applies them.
+
+    :raises StackError: the file is not YAML or not a ROS parameter file
+    """
+    import yaml
+    try:
+        data = yaml.safe_load(params_file.read_text()) or {}
+    except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise StackError(f'--params {params_file}: not a readable YAML file ({exc})') from None
+    if not isinstance(data, dict):
+        raise StackError(f'--params {params_file}: expected node names at the top level')
+    merged: dict = {}
+    for key in ('/**', '**', node, f'/{node}'):
+        block = data.get(key)
+        if isinstance(block, dict) and isinstance(block.get('ros__parameters'), dict):
+            merged.update(block['ros__parameters'])
+    return merged
+
+
+def _check_calibration(options: StackOptions):
+    """The camera seam_detector will load: its calibration_file from --params (missing,
+    unreadable or incomplete: StackError naming it), else the package camera. camera_node's
+    calibration_file (with --camera) must load too."""
+    from weld_perception.camera_model import load_calibration, load_camera_model
+    from weld_perception.errors import PerceptionError
+    params = node_parameters(options.params, 'seam_detector') if options.params else {}
+    calibration = str(params.get('calibration_file') or '')
+    try:
+        camera = load_calibration(calibration) if calibration else load_camera_model()
+    except PerceptionError as exc:
+        where = f'--params {options.params}: seam_detector calibration_file' if calibration \
+            else 'the package camera calibration'
+        raise StackError(f'{where}: {exc}') from None
+    if options.camera and options.params:
+        info = str(node_parameters(options.params, 'camera_node').get('calibration_file')
+                   or '')
+        if info:
+            try:
+                load_camera_model(camera_info=info)
+            except PerceptionError as exc:
+                raise StackError(f'--params {options.params}: camera_node calibration_file: '
+                                 f'{exc}') from None
+    return camera
