@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'weld_driver = weld_driver.driver_node:main',
+            'relay_guard = weld_driver.relay_guard:main',
         ],
     },
 )

@@ -17,14 +17,17 @@ gas valve on trigger) leave relay 2 unconnected: preflow then only delays the st
 Wire feed speed and voltage are set on the welder's front panel; the set-points here are what
 the plan asked for and are reported in weld_msgs/TorchState.
 
-Backends: ``RelayBackend(port)`` writes those bytes to a serial port (a real board, or the
-welder_sim pty); ``SimRelayBackend()`` decodes the same bytes in memory. Both run through the
-same Torch, so timing and interlocks are identical.
+Backends: ``RelayBackend(port)`` writes those bytes to a serial port (relay_guard's pty in the
+stack, which owns the real board or welder_sim's pty) and re-sends a closed relay's command
+every RELAY_REFRESH_PERIOD so that the guard can tell a live driver from a dead one;
+``SimRelayBackend()`` decodes the same bytes in memory. Both run through the same Torch, so
+timing and interlocks are identical.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import threading
 import time
 
@@ -36,6 +39,8 @@ STATES = (IDLE, PREFLOW, ARC_ON, POSTFLOW, FAULT)
 TRIGGER_RELAY = 1
 GAS_RELAY = 2
 RELAY_BAUD = 9600
+RELAY_REFRESH_PERIOD = 0.02    # [s] a closed relay's command is re-sent this often
+RELAY_REFRESH_TIMEOUT = 0.06   # [s] relay_guard opens every relay after this long unrefreshed
 
 MAX_WIRE_FEED_SPEED = 0.5    # [m/s] (30 m/min: above any MIG wire feeder)
 MAX_VOLTAGE = 50.0           # [V]
@@ -76,26 +81,102 @@ class RelayDecoder:
 
 
 class RelayBackend:
-    """A relay board on a serial port (a real board, or welder_sim's pty)."""
+    """A relay board on a serial port (a real board, relay_guard's pty, or welder_sim's pty).
 
-    def __init__(self, port: str, baud_rate: int = RELAY_BAUD):
+    While the trigger or the gas relay is closed, a thread of its own re-sends the command of
+    a closed relay every refresh_period [s] (one relay per period, in turn): relay_guard opens
+    every relay when it hears nothing for its timeout, so a driver that dies or stalls cannot
+    leave the arc burning. One 4-byte command takes 4.2 ms at 9600 baud, so on a board wired
+    straight to this port the refresh uses 21 % of the line and a command waits at most one
+    refresh behind it; through relay_guard the refresh stays on the pty (the guard forwards
+    only changes to the board).
+
+    When the thread itself finds it has not written for refresh_timeout [s] (this process was
+    kept off the CPU), the guard will have opened the relays: it does not close the trigger
+    again, and fault() returns the reason once, which Torch.update turns into a FAULT.
+    """
+
+    def __init__(self, port: str, baud_rate: int = RELAY_BAUD,
+                 refresh_period: float = RELAY_REFRESH_PERIOD,
+                 refresh_timeout: float = RELAY_REFRESH_TIMEOUT):
         import serial
+        if not 0.0 < refresh_period < refresh_timeout:
+            raise TorchError(f'refresh_period {refresh_period} s: expected 0 < period < '
+                             f'refresh_timeout ({refresh_timeout} s)')
         try:
             self._serial = serial.Serial(port, baud_rate, timeout=0, write_timeout=0.05)
         except (serial.SerialException, ValueError, OSError) as exc:
             raise TorchError(f'cannot open relay board on {port}: {exc}') from exc
         self.name = f'relay:{port}'
+        self.refresh_period = float(refresh_period)
+        self.refresh_timeout = float(refresh_timeout)
+        self.refreshes = 0
+        self._lock = threading.Lock()
+        self._closed = {TRIGGER_RELAY: False, GAS_RELAY: False}
+        self._last_write = time.monotonic()
+        self._turn = 0
+        self._lost = ''
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._refresh_loop, name='relay_refresh',
+                                        daemon=True)
+        self._thread.start()
 
-    def set(self, relay: int, on: bool) -> None:
-        """Switch one relay; TorchError when the write fails."""
+    def _write(self, relay: int, on: bool) -> None:
         import serial
         try:
             self._serial.write(relay_command(relay, on))
             self._serial.flush()
         except (serial.SerialException, OSError) as exc:
             raise TorchError(f'{self.name}: relay {relay} write failed: {exc}') from exc
+        self._last_write = time.monotonic()
+
+    def set(self, relay: int, on: bool) -> None:
+        """Switch one relay; TorchError when the write fails."""
+        with self._lock:
+            self._closed[relay] = on
+            self._write(relay, on)
+
+    def refresh(self, now: float) -> None:
+        """Re-send one closed relay's command (the keep-alive); called every refresh_period."""
+        with self._lock:
+            closed = [relay for relay, on in self._closed.items() if on]
+            if not closed:
+                return
+            gap = now - self._last_write
+            # 2 ms short of the guard's timeout: the guard may have judged a little earlier
+            if gap > self.refresh_timeout - 0.002 and not self._lost:
+                self._lost = (f'relay refresh late: {gap * 1000:.0f} ms without a command '
+                              f'(relay_guard opens every relay after '
+                              f'{self.refresh_timeout * 1000:.0f} ms)')
+            if self._lost:
+                closed = [relay for relay in closed if relay != TRIGGER_RELAY]
+                if not closed:
+                    return
+            relay = closed[self._turn % len(closed)]
+            self._turn += 1
+            try:
+                self._write(relay, True)
+                self.refreshes += 1
+            except TorchError as exc:
+                self._lost = self._lost or str(exc)
+
+    def fault(self) -> str:
+        """Why the refresh could not be kept up (once; '' when it was)."""
+        with self._lock:
+            lost, self._lost = self._lost, ''
+            return lost
+
+    def _refresh_loop(self) -> None:
+        try:   # the bus thread's priority, best effort: a late refresh ends the weld
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), -10)
+        except (OSError, AttributeError):
+            pass
+        while not self._stop.wait(self.refresh_period):
+            self.refresh(time.monotonic())
 
     def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
         self._serial.close()
 
 
@@ -210,6 +291,9 @@ class Torch:
         may be lit now. The arc lights only after preflow_time of gas.
         """
         with self._lock:
+            lost = self.backend.fault() if hasattr(self.backend, 'fault') else ''
+            if lost:
+                self.fault(lost, now)
             if self.state == FAULT:
                 if self._gas and now - self._since >= self.postflow_time:
                     self._switch(GAS_RELAY, False)
