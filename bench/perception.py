@@ -28,7 +28,8 @@ from tqdm import tqdm
 
 from weld_sim import scene_renderer as sr
 from weld_perception.camera_model import load_camera_model
-from weld_perception.seam_detector import PaperPipeline, SeamDetector
+from weld_perception.paper_pipeline import PaperPipeline
+from weld_perception.seam_detector import SeamDetector
 from weld_perception.seam_metrics import seam_error
 
 
@@ -48,7 +49,7 @@ def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
     """The detector on every frame of the recorded bags (JPEG q85 frames), against their
     /ground_truth/seam: as a stream (search, then tracking) and frame by frame (cold)."""
     from weld_perception.image_conversion import compressed_to_array, image_to_array
-    from weld_bags.rosbag2_mcap import BagReader
+    from weld_bags import BagReader
     out = dict(bag_frames=0, bag_positive_frames=0, bag_found_stream=0, bag_found_cold=0,
                bag_false_seams_stream=0, bag_false_seams_cold=0)
     rms, mx, ends, ends_cold, mx_cold = [], [], [], [], []

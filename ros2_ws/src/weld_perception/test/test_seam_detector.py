@@ -6,9 +6,10 @@ import pytest
 
 from weld_sim import scene_renderer as sr
 from weld_perception.camera_model import load_camera_model
-from weld_perception.seam_detector import (JOINT_BUTT, JOINT_T, ORIENTATION_CURVED, SeamResult,
-                                           PaperPipeline, SeamDetector, classify_orientation,
-                                           seam_in_base)
+from weld_perception.paper_pipeline import PaperPipeline
+from weld_perception.seam_detector import SeamDetector, seam_in_base
+from weld_perception.seam_result import (JOINT_BUTT, JOINT_T, ORIENTATION_CURVED, SeamResult,
+                                         classify_orientation)
 from weld_perception.seam_metrics import seam_error
 
 CAMERA = load_camera_model()

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from weld_perception.seam_detector import SeamResult, no_seam
+from weld_perception.seam_result import SeamResult, no_seam
 from weld_perception.temporal_filter import TemporalFilter, resample_polyline
 
 

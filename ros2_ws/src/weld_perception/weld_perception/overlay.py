@@ -8,7 +8,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from weld_perception.seam_detector import JOINT_NAMES, ORIENTATION_NAMES, SeamResult
+from weld_perception.seam_result import JOINT_NAMES, ORIENTATION_NAMES, SeamResult
 
 
 def draw_overlay(image: np.ndarray, result: SeamResult, scale: float = 1.0,

@@ -6,7 +6,10 @@
   weld-seam calibrate plate --camera-info info.yaml --points refs.yaml --out calibration.yaml
 
 Images of any size and format OpenCV reads; JPEG EXIF orientation is applied (cv2.imread does
-it by default), so a phone photo is analysed the way it is shown.
+it by default), so a phone photo is analysed the way it is shown. A missing, truncated (a JPEG
+without its end marker, a PNG without IEND) or undecodable file is an error, never a partial
+seam: `detect` reports it for that image (with --json as {"image", "found": false, "error"})
+and goes on with the others, and exits with status 1.
 """
 
 from __future__ import annotations
@@ -28,15 +31,40 @@ from weld_perception.camera_model import (CameraModel, CameraModelError, load_ca
                                           load_camera_model, save_calibration)
 from weld_perception.errors import PerceptionError
 from weld_perception.overlay import draw_overlay
-from weld_perception.seam_detector import (DetectorConfig, PaperPipeline, SeamDetector,
-                                           seam_in_base)
+from weld_perception.paper_pipeline import PaperPipeline
+from weld_perception.seam_detector import DetectorConfig, SeamDetector, seam_in_base
+
+
+def incomplete_image(data: bytes) -> str:
+    """Why an encoded JPEG or PNG file is cut short ('' when complete or another format).
+
+    OpenCV decodes a truncated JPEG without an error (the missing rows come out grey), so a
+    file cut in half would give half a seam: a JPEG must end its last scan (SOS) with the
+    end-of-image marker (FF D9; an EXIF thumbnail has its own, before the main image's SOS),
+    a PNG must have its IEND chunk.
+    """
+    if data[:2] == b'\xff\xd8':
+        if data.rfind(b'\xff\xd9') < data.rfind(b'\xff\xda'):
+            return 'JPEG file is truncated (no end-of-image marker after the last scan)'
+    elif data[:8] == b'\x89PNG\r\n\x1a\n':
+        if b'IEND' not in data[-64:]:
+            return 'PNG file is truncated (no IEND chunk)'
+    return ''
 
 
 def read_image(path: str) -> np.ndarray:
-    """A bgr8 image from a file, EXIF orientation applied; PerceptionError when unreadable."""
+    """A bgr8 image from a file, EXIF orientation applied; PerceptionError when unreadable,
+    truncated or corrupt."""
+    try:
+        data = pathlib.Path(path).read_bytes()
+    except OSError as exc:
+        raise PerceptionError(f'{path}: cannot read the file ({exc.strerror})') from None
+    problem = incomplete_image(data)
+    if problem:
+        raise PerceptionError(f'{path}: {problem}')
     image = cv2.imread(path, cv2.IMREAD_COLOR)       # honours EXIF orientation by default
     if image is None:
-        raise PerceptionError(f'{path}: cannot read the image (missing, or not a format '
+        raise PerceptionError(f'{path}: cannot decode the image (corrupt, or not a format '
                               'OpenCV reads)')
     return image
 
@@ -231,7 +259,14 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog=__doc__.split('\n\n', 1)[1])
     sub = parser.add_subparsers(dest='command', required=True)
-    d = sub.add_parser('detect', help='find the seam in image files')
+    d = sub.add_parser(
+        'detect', help='find the seam in image files',
+        description='Find the seam in each image; one line (or JSON object) per image.',
+        epilog='Exit status: 0 when every image was read (found or not), 1 when any image was '
+               'missing, truncated (a JPEG without its end-of-image marker, a PNG without '
+               'IEND) or undecodable: such an image is reported as an error (with --json '
+               '{"image", "found": false, "error"}), never as a partial seam; 2 on a bad '
+               'calibration file.')
     d.add_argument('images', nargs='+', metavar='IMAGE', help='image files (any size)')
     d.add_argument('--calibration', metavar='FILE',
                    help='calibration file (camera_info YAML + extrinsics): adds the seam in '

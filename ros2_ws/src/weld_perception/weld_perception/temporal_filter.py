@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from weld_perception.seam_detector import SeamResult, classify_orientation
+from weld_perception.seam_result import SeamResult, classify_orientation
 
 
 @dataclasses.dataclass
@@ -134,8 +134,8 @@ class TemporalFilter:
         conf = float(np.median([r.confidence for r in self._meta]))
         edges = None
         if latest.edges_px is not None:
-            from weld_perception.seam_detector import _normals_of
-            normals = _normals_of(estimate)
+            from weld_geometry.polyline import normals as normals_of
+            normals = normals_of(estimate)
             edges = (estimate - normals * gap / 2, estimate + normals * gap / 2)
         orientation = classify_orientation(estimate)
         poly = estimate
