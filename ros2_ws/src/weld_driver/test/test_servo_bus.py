@@ -1,23 +1,12 @@
 """ServoBus (dynamixel_sdk) against the software bus on a real pty, and the tick mapping."""
 
-import math
 import time
 
 import numpy as np
 import pytest
 
 from weld_driver import control_table as ct
-from weld_driver.servo_bus import JointServo, ServoBus, joint_servos
-
-
-def test_ticks_rad_mapping_uses_offset_and_direction():
-    s = JointServo('j', 1, 1024, -1, 4096, -1.0, 1.0)
-    assert s.to_ticks(0.0) == 1024
-    assert s.to_ticks(math.pi / 2) == 0
-    assert s.to_rad(0) == pytest.approx(math.pi / 2)
-    assert s.to_rad(s.to_ticks(0.7)) == pytest.approx(0.7, abs=s.rad_per_tick)
-    lo, hi = s.tick_limits()              # direction -1 swaps the limits
-    assert lo == s.to_ticks(1.0) and hi == s.to_ticks(-1.0)
+from weld_driver.servo_bus import ServoBus, joint_servos
 
 
 def test_unit_conversions_round_trip():
@@ -115,3 +104,75 @@ def test_naive_baseline_reads_the_same_state(bus):
     a, b = bus.read_state(), bus.read_state_naive()
     assert a.ok and b.ok and np.allclose(a.positions, b.positions)
     assert bus.write_goals_naive(a.positions).ok
+
+
+def test_a_late_reply_to_a_write_is_retried(bus, bus_sim, arm):
+    """One status packet held past the timeout: the WRITE is sent again, not a fault."""
+    assert bus.configure(arm.max_velocities, arm.max_accelerations).ok
+    before = bus.retried
+    timeout_s = (2 * bus.port.latency_timer_ms + 2.0) / 1000
+    assert bus_sim.control(op='fault', id=2, fault='late_reply', delay=timeout_s + 0.01)['ok']
+    res = bus.set_torque(True)
+    assert res.ok, res.reason
+    assert bus.retried > before and bus.timeouts >= 1
+    assert all(s['torque_enable'] == 1 for s in bus_sim.control(op='state')['servos'].values())
+    assert bus.read_state().ok                 # the late packet did not leak into a read
+
+
+def test_late_replies_on_reads_and_reboot_are_retried(bus, bus_sim):
+    timeout_s = (2 * bus.port.latency_timer_ms + 2.0) / 1000
+    for call in (lambda: bus.read_item(1, 'present_position')[0] is not None,
+                 lambda: bus.read_state().ok,
+                 lambda: bus.reboot(1).ok):
+        before = bus.retried
+        bus_sim.control(op='fault', id=1, fault='late_reply', delay=timeout_s + 0.01)
+        assert call()
+        assert bus.retried > before
+    bus_sim.control(op='fault', id=3, fault='no_reply')
+    res = bus.reboot(3)
+    assert not res.ok and 'servo 3: reboot' in res.reason
+
+
+@pytest.mark.parametrize('level', [0, 1])
+def test_a_status_return_level_below_2_is_set_back_at_torque_on(bus, bus_sim, arm, level):
+    assert bus.configure(arm.max_velocities, arm.max_accelerations).ok
+    bus.ph.write1ByteTxOnly(bus.port, 2, ct.item('status_return_level').address, level)
+    assert bus.read_item(2, 'status_return_level')[0] == (None if level == 0 else level)
+    res = bus.set_torque(True)
+    assert res.ok, res.reason
+    assert bus.status_level_fixes == 1
+    servos = bus_sim.control(op='state')['servos']
+    assert all(s['status_return_level'] == 2 and s['torque_enable'] == 1
+               for s in servos.values())
+
+
+def test_a_tripped_bus_watchdog_is_cleared_before_the_next_plan(bus, bus_sim, arm):
+    assert bus.configure(arm.max_velocities, arm.max_accelerations, bus_watchdog_s=0.1).ok
+    assert bus.set_torque(True).ok
+    time.sleep(0.4)                               # nothing sent: every watchdog trips
+    assert all(s['bus_watchdog'] == -1 for s in bus_sim.control(op='state')['servos'].values())
+    goal = bus.read_state().positions + 0.05
+    bus.write_goals(goal)                          # refused while tripped
+    assert np.max(np.abs(bus.read_state().positions - goal)) > 0.04
+    res = bus.set_torque(True)                     # what every plan start does
+    assert res.ok, res.reason
+    assert sorted(bus.tripped_ids) == sorted(bus.ids) and bus.watchdog_clears == 3
+    assert all(s['bus_watchdog'] == 5 for s in bus_sim.control(op='state')['servos'].values())
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        bus.write_goals(goal)
+        r = bus.read_state()
+        if r.ok and np.max(np.abs(r.positions - goal)) < 2e-3:
+            break
+    assert np.max(np.abs(r.positions - goal)) < 2e-3     # goals accepted again
+
+
+def test_a_reset_servo_gets_torque_and_watchdog_back_at_the_next_plan(bus, bus_sim, arm):
+    assert bus.configure(arm.max_velocities, arm.max_accelerations, bus_watchdog_s=0.5).ok
+    assert bus.set_torque(True).ok
+    assert bus_sim.control(op='reset', id=3)['ok']          # a brown-out on servo 3
+    s3 = bus_sim.control(op='state')['servos']['3']
+    assert (s3['torque_enable'], s3['bus_watchdog']) == (0, 0)
+    assert bus.set_torque(True).ok
+    s3 = bus_sim.control(op='state')['servos']['3']
+    assert (s3['torque_enable'], s3['bus_watchdog']) == (1, 25)

@@ -112,6 +112,12 @@ ACCELERATION_UNIT_RPM2 = 214.577       # [rev/min^2] per profile acceleration un
 CURRENT_UNIT_A = 0.00269               # [A] per present current unit
 RETURN_DELAY_UNIT_S = 2e-6             # [s] per return delay time unit
 BUS_WATCHDOG_UNIT_S = 0.020            # [s] per bus watchdog unit
+BUS_WATCHDOG_TRIPPED = -1              # Bus Watchdog (98) reads this after it has tripped
+
+# Status Return Level (68): which instructions get a status packet
+STATUS_RETURN_PING = 0                 # PING only
+STATUS_RETURN_READ = 1                 # PING and READ (also SYNC_READ, BULK_READ)
+STATUS_RETURN_ALL = 2                  # every instruction (the default; the driver needs it)
 
 #: Sync read block: present current (126, 2) + velocity (128, 4) + position (132, 4).
 STATE_BLOCK_ADDRESS = 126

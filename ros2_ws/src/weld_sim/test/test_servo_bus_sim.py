@@ -116,6 +116,82 @@ def test_bus_watchdog_stops_a_servo_that_hears_nothing():
     assert write(bus, 1, 'goal_position', 2500)[0].error == p2.ERR_DATA_RANGE
 
 
+def test_bus_watchdog_trip_refuses_goals_until_zero_is_written():
+    """XM430 e-manual: tripped -> Bus Watchdog reads -1, goal writes refused; write 0 clears."""
+    bus = BusSim([1, 2], start_ticks=[2000, 2000])
+    for i in (1, 2):
+        write(bus, i, 'torque_enable', 1)
+        write(bus, i, 'bus_watchdog', 5)                 # 100 ms
+    s, t = bus.servos[1], time.monotonic()
+    s.step(t + 0.3, 0.01)
+    assert s.get('bus_watchdog') == -1
+    for name in ('goal_position', 'goal_velocity', 'goal_current', 'goal_pwm'):
+        assert write(bus, 1, name, 100)[0].error == p2.ERR_DATA_RANGE, name
+    # a SYNC_WRITE of goals is ignored by the tripped servo only
+    body = struct.pack('<HH', 116, 4) + bytes([1]) + struct.pack('<i', 2600) \
+        + bytes([2]) + struct.pack('<i', 2600)
+    assert ask(bus, p2.BROADCAST_ID, p2.SYNC_WRITE, body) == []
+    assert s.get('goal_position') == 2000 and bus.servos[2].get('goal_position') == 2600
+    assert write(bus, 1, 'bus_watchdog', 0)[0].error == 0          # the documented clear
+    assert s.get('bus_watchdog') == 0
+    assert write(bus, 1, 'goal_position', 2500)[0].error == 0
+
+
+@pytest.mark.parametrize('level, answered', [
+    (0, {p2.PING}),
+    (1, {p2.PING, p2.READ, p2.SYNC_READ}),
+    (2, {p2.PING, p2.READ, p2.SYNC_READ, p2.WRITE, p2.REBOOT})])
+def test_status_return_level(level, answered):
+    bus = BusSim([1])
+    assert write(bus, 1, 'status_return_level', 3)[0].error == p2.ERR_DATA_RANGE
+    bus.servos[1].set('status_return_level', level)
+    requests = {p2.PING: (1, p2.PING, b''),
+                p2.READ: (1, p2.READ, struct.pack('<HH', 132, 4)),
+                p2.SYNC_READ: (p2.BROADCAST_ID, p2.SYNC_READ, struct.pack('<HH', 132, 4)
+                               + bytes([1])),
+                p2.WRITE: (1, p2.WRITE, struct.pack('<HB', 65, 1)),
+                p2.REBOOT: (1, p2.REBOOT, b'')}
+    got = set()
+    for inst, (dxl_id, i, prm) in requests.items():
+        if ask(bus, dxl_id, i, prm):
+            got.add(inst)
+        if inst == p2.WRITE:
+            assert bus.servos[1].get('led') == 1       # the WRITE took effect, answered or not
+    assert got == answered
+
+
+def test_reset_restores_the_ram_defaults():
+    bus = BusSim([1])
+    write(bus, 1, 'status_return_level', 1)
+    write(bus, 1, 'torque_enable', 1)
+    write(bus, 1, 'bus_watchdog', 5)
+    assert bus.control({'op': 'reset', 'id': 1})['ok']
+    s = bus.servos[1]
+    assert (s.get('torque_enable'), s.get('bus_watchdog'), s.get('status_return_level')) == \
+        (0, 0, 2)
+
+
+def test_late_reply_through_dynamixel_sdk(bus_sim):
+    """One reply held past the SDK's timeout: a timeout, then the next exchange is clean (the
+    late packet is flushed by txPacket), then the servo answers on time again."""
+    port = sdk.PortHandler(bus_sim.port)
+    ph = sdk.PacketHandler(2.0)
+    assert port.openPort() and port.setBaudRate(1000000)
+    try:
+        assert not bus_sim.control(op='fault', id=2, fault='late_reply', delay=9)['ok']
+        assert bus_sim.control(op='fault', id=2, fault='late_reply', delay=0.2)['ok']
+        t = time.monotonic()
+        result, error = ph.write1ByteTxRx(port, 2, 65, 1)       # LED on: the late one
+        assert result == sdk.COMM_RX_TIMEOUT and time.monotonic() - t < 0.2
+        assert bus_sim.control(op='state')['servos']['2']['fault'] == 'none'
+        time.sleep(0.3)                                          # the late packet arrives
+        value, result, error = ph.read1ByteTxRx(port, 2, 65)
+        assert (value, result, error) == (1, sdk.COMM_SUCCESS, 0)   # the write took effect
+        assert ph.write1ByteTxRx(port, 2, 65, 0) == (sdk.COMM_SUCCESS, 0)
+    finally:
+        port.closePort()
+
+
 def test_the_pty_bus_answers_dynamixel_sdk(bus_sim):
     """Through the real pseudo-terminal: PING, bulk read, bulk write, sync write, factory reset."""
     port = sdk.PortHandler(bus_sim.port)

@@ -4,8 +4,19 @@ The driver opens the pty slave (``--link`` gives it a stable name) exactly as it
 /dev/ttyUSB0: through dynamixel_sdk's PortHandler. Every byte is real Protocol 2.0 (CRC-16, byte
 stuffing, status packets with error bits). Each simulated servo has an X-series control table
 (XM430-W350), EEPROM locked while torque is on, motion toward the goal at the profile
-velocity/acceleration, a return delay time, an optional bus watchdog, and an emulated wire speed:
-a reply is written when its last byte would have arrived at the baud rate (10 bits a byte).
+velocity/acceleration, a return delay time, and an emulated wire speed: a reply is written when
+its last byte would have arrived at the baud rate (10 bits a byte).
+
+As the XM430 e-manual describes them:
+
+- Bus Watchdog (98): with torque on and a value of 1..127 [20 ms], a servo that receives no
+  instruction for that long stops where it is and the value reads -1; while tripped, writes of
+  Goal PWM / Current / Velocity / Position are refused (data range error in the status packet)
+  and ignored in SYNC_WRITE / BULK_WRITE; writing 0 to Bus Watchdog clears it.
+- Status Return Level (68): 0 answers PING only, 1 PING and READ (READ, SYNC_READ, BULK_READ),
+  2 every instruction (the default); 0..2, else a data range error.
+- REBOOT (and the ``reset`` request below, a power cycle): RAM back to its defaults (torque
+  off, Bus Watchdog 0, Status Return Level 2), EEPROM kept.
 
 Instructions: PING, READ, WRITE, REG_WRITE, ACTION, FACTORY_RESET, REBOOT, SYNC_READ,
 SYNC_WRITE, BULK_READ, BULK_WRITE (FAST_SYNC_READ is answered with an instruction error).
@@ -18,7 +29,14 @@ JSON reply per line), or with ``control()`` below::
     {"op": "fault", "id": 2, "fault": "overload"}   overload bit in Hardware Error Status,
                                                      torque off, alert bit in every status
     {"op": "fault", "id": 2, "fault": "jam"}        servo 2 is blocked: answers, does not move
+    {"op": "fault", "id": 2, "fault": "late_reply", "delay": 0.03}
+                                                     servo 2's next status packet is sent
+                                                     0.03 s late (past the driver's timeout),
+                                                     while the bus goes on; then it answers
+                                                     on time again
     {"op": "fault", "id": 2, "fault": "none"}       clear no_reply / bad_crc / jam
+    {"op": "reset", "id": 2}                         servo 2 loses power for a moment: RAM
+                                                     defaults (torque off), as after REBOOT
     {"op": "state"}                                  every servo's table values and counters
     {"op": "place", "id": 1, "ticks": 2048}         put a servo at a position (torque off only)
 
@@ -40,7 +58,8 @@ from weld_driver import control_table as ct
 from weld_sim import protocol2 as p2
 from weld_sim import sim_control
 
-FAULTS = ('none', 'no_reply', 'bad_crc', 'overload', 'jam')
+FAULTS = ('none', 'no_reply', 'bad_crc', 'overload', 'jam', 'late_reply')
+GOAL_ITEMS = ('goal_pwm', 'goal_current', 'goal_velocity', 'goal_position')
 
 
 class SimServo:
@@ -56,6 +75,7 @@ class SimServo:
         self.velocity = 0.0                    # [ticks/s]
         self._sync_goal()
         self.fault = 'none'
+        self.late_delay = 0.0                  # [s] how late the next reply is (late_reply)
         self.registered: tuple[int, bytes] | None = None
         self.last_packet_time = time.monotonic()
         self.start_time = time.monotonic()
@@ -129,12 +149,14 @@ class SimServo:
             return p2.ERR_DATA_RANGE
         if it.name == 'return_delay_time' and not 0 <= value <= 254:
             return p2.ERR_DATA_RANGE
+        if it.name in GOAL_ITEMS and self.get('bus_watchdog') == ct.BUS_WATCHDOG_TRIPPED:
+            return p2.ERR_DATA_RANGE          # tripped: goals refused until 0 is written
         if it.name == 'goal_position':
-            if self.get('bus_watchdog') == -1:
-                return p2.ERR_DATA_RANGE
             if not self.get('min_position_limit') <= value <= self.get('max_position_limit'):
                 return p2.ERR_DATA_LIMIT
         if it.name == 'bus_watchdog' and not 0 <= value <= 127:
+            return p2.ERR_DATA_RANGE
+        if it.name == 'status_return_level' and not 0 <= value <= 2:
             return p2.ERR_DATA_RANGE
         return 0
 
@@ -147,7 +169,7 @@ class SimServo:
         """Advance the motion model by dt [s] at time now [s]."""
         wd = self.get('bus_watchdog')
         if wd > 0 and self.torque_on and now - self.last_packet_time > wd * ct.BUS_WATCHDOG_UNIT_S:
-            self.set('bus_watchdog', -1)   # bus watchdog error: stop where it is
+            self.set('bus_watchdog', ct.BUS_WATCHDOG_TRIPPED)   # stop where it is
             self.set('goal_position', int(round(self.position)))
         if not self.torque_on or dt <= 0 or self.fault == 'jam':
             self.velocity = 0.0
@@ -219,7 +241,8 @@ class BusSim:
 
     def _replies_for_level(self, servo: SimServo, inst: int) -> bool:
         level = servo.get('status_return_level')
-        return inst == p2.PING or level >= 2 or (level == 1 and inst in (p2.READ,))
+        return inst == p2.PING or level >= ct.STATUS_RETURN_ALL or (
+            level == ct.STATUS_RETURN_READ and inst in (p2.READ, p2.SYNC_READ, p2.BULK_READ))
 
     def handle(self, pkt: p2.Packet, now: float) -> list[bytes]:
         """Status packets answering one instruction packet, in bus order."""
@@ -291,7 +314,8 @@ class BusSim:
                     if s is not None:
                         s.last_packet_time = now
                         err, data = s.read(addr, length)
-                        out += self._status(s, err, data)
+                        if self._replies_for_level(s, inst):
+                            out += self._status(s, err, data)
             else:
                 body = prm[4:]
                 for k in range(0, len(body) - length, length + 1):
@@ -310,7 +334,8 @@ class BusSim:
                 if s is not None:
                     s.last_packet_time = now
                     err, data = s.read(addr, length)
-                    out += self._status(s, err, data)
+                    if self._replies_for_level(s, inst):
+                        out += self._status(s, err, data)
             else:
                 data = prm[k + 5:k + 5 + length]
                 k += 5 + length
@@ -331,6 +356,7 @@ class BusSim:
                     'torque_enable', 'operating_mode', 'goal_position', 'present_position',
                     'present_velocity', 'profile_velocity', 'profile_acceleration',
                     'hardware_error_status', 'return_delay_time', 'bus_watchdog',
+                    'status_return_level',
                     'min_position_limit', 'max_position_limit')}
                 servos[str(i)]['fault'] = s.fault
             return {'ok': True, 't': now, 'servos': servos, 'packets': self.packets,
@@ -344,7 +370,14 @@ class BusSim:
             if fault not in FAULTS:
                 return {'ok': False, 't': now, 'error': f'fault {fault!r}: expected one of '
                                                          f'{FAULTS}'}
-            if fault == 'overload':
+            if fault == 'late_reply':
+                delay = req.get('delay', 0.05)
+                if not isinstance(delay, (int, float)) or not 0.0 < delay <= 5.0:
+                    return {'ok': False, 't': now, 'error': f'delay {delay!r}: expected '
+                                                             '0 < delay <= 5 s'}
+                servo.late_delay = float(delay)
+                servo.fault = fault
+            elif fault == 'overload':
                 servo.set('hardware_error_status',
                           servo.get('hardware_error_status') | ct.HW_OVERLOAD)
                 servo.set('torque_enable', 0)   # overload shutdown, as the firmware does
@@ -352,13 +385,17 @@ class BusSim:
             else:
                 servo.fault = fault
             return {'ok': True, 't': now}
+        if op == 'reset':
+            servo.reboot()
+            return {'ok': True, 't': now}
         if op == 'place':
             if servo.torque_on:
                 return {'ok': False, 't': now, 'error': 'torque is on: cannot move by hand'}
             servo.position = float(req.get('ticks', 2048))
             servo._sync_goal()
             return {'ok': True, 't': now}
-        return {'ok': False, 't': now, 'error': f'unknown op {op!r}: fault, state, place'}
+        return {'ok': False, 't': now, 'error': f'unknown op {op!r}: fault, state, place, '
+                                                 'reset'}
 
 
 def control(socket_path: str | os.PathLike, timeout: float = 5.0, **request) -> dict:
@@ -393,10 +430,14 @@ class PtyBus:
         self.link = link
         self.server = sim_control.JsonLineServer(control_path, bus.control) \
             if control_path else None
+        self.late: list[tuple[float, bytes]] = []     # (due time.monotonic() [s], packet)
 
     def serve_once(self, timeout: float = 0.01) -> None:
         fds = [self.master] + (self.server.fds() if self.server else [])
+        if self.late:
+            timeout = max(0.0, min(timeout, min(t for t, _ in self.late) - time.monotonic()))
         readable, _, _ = select.select(fds, [], [], timeout)
+        self._send_late()
         for fd in readable:
             if fd == self.master:
                 self._on_bytes()
@@ -417,8 +458,19 @@ class PtyBus:
                 servo = self.bus.servos.get(reply[4])
                 delay = servo.get('return_delay_time') * ct.RETURN_DELAY_UNIT_S if servo else 0
                 t += delay + len(reply) * self.byte_time
+                if servo is not None and servo.fault == 'late_reply':
+                    # this one reply only: it arrives after the master has given up on it
+                    self.late.append((t + servo.late_delay, reply))
+                    servo.fault, servo.late_delay = 'none', 0.0
+                    continue
                 wait_until(t)
                 os.write(self.master, reply)
+
+    def _send_late(self) -> None:
+        now = time.monotonic()
+        for item in [x for x in self.late if x[0] <= now]:
+            self.late.remove(item)
+            os.write(self.master, item[1])
 
     def close(self) -> None:
         if self.link and os.path.islink(self.link):
@@ -484,10 +536,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.start_ticks and len(args.start_ticks) != len(args.ids):
         parser.error(f'--start-ticks has {len(args.start_ticks)} values for {len(args.ids)} ids')
     if args.at_home:
-        from weld_kinematics.arm_model import load_arm
-        from weld_driver.servo_bus import joint_servos
+        from weld_geometry.arm_model import load_arm
         arm = load_arm()
-        by_id = {s.dxl_id: s.to_ticks(q) for s, q in zip(joint_servos(arm), arm.home_position)}
+        by_id = {j.servo_id: j.to_ticks(q) for j, q in zip(arm.joints, arm.home_position)}
         missing = [i for i in args.ids if i not in by_id]
         if missing:
             parser.error(f'--at-home: ids {missing} are not servos of the arm file {arm.source}')
