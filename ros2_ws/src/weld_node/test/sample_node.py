@@ -1,0 +1,48 @@
+"""A small node for the run_node tests: a table, a parameter with choices, a cleanup hook.
+
+    python sample_node.py [--fail-config] [--ros-args ...]
+"""
+
+import sys
+
+from rclpy.node import Node
+from weld_node.node_runner import declare_parameters, run_node
+from weld_node.parameters import ParameterTable, boolean, double, integer, string, string_array
+
+SAMPLE = ParameterTable('sample_node', [
+    double('speed', 0.008, 'm/s', 0.0005, 0.2, 'travel speed'),
+    double('dwell', 0.5, 's', 0.0, 10.0, 'wait'),
+    integer('count', 3, '1', 1, 10, 'how many'),
+    boolean('enabled', True, 'on or off'),
+    string('port', '/dev/ttyUSB0', 'serial device', read_only=True),
+    string('mode', 'dark', 'which kind', choices=('dark', 'bright')),
+    string_array('topics', 'topics to use'),
+])
+
+
+class ConfigError(Exception):
+    """The node cannot run as configured."""
+
+
+class SampleNode(Node):
+    """Declares its table and prints the values it got."""
+
+    PARAMETERS = SAMPLE
+
+    def __init__(self, fail: bool = False, **kwargs):
+        super().__init__('sample_node', **kwargs)
+        self.values = declare_parameters(self, self.PARAMETERS)
+        if fail:
+            raise ConfigError('the sample is configured to fail')
+        print(f'values {self.values}', flush=True)
+
+
+def cleanup(node: SampleNode) -> None:
+    print('cleanup ran', flush=True)
+
+
+if __name__ == '__main__':
+    fail = '--fail-config' in sys.argv
+    argv = [a for a in sys.argv if a != '--fail-config']
+    sys.exit(run_node(SampleNode, argv, node_kwargs={'fail': fail}, fatal_errors=(ConfigError,),
+                      fatal_code=1, cleanup=cleanup))

@@ -1,0 +1,120 @@
+"""declare_parameters and run_node: descriptors in a private context, a node process's exits."""
+
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from rcl_interfaces.msg import ParameterType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from weld_node.node_runner import ParameterSettingsError, declare_parameters
+
+SAMPLE = pathlib.Path(__file__).resolve().parent / 'sample_node.py'
+sys.path.insert(0, str(SAMPLE.parent))
+from sample_node import SAMPLE as TABLE  # noqa: E402
+
+
+def run(*args, timeout=60.0):
+    return subprocess.run([sys.executable, str(SAMPLE), *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def make_node(ros_context, overrides=()):
+    return Node('sample_node', context=ros_context.context,
+                parameter_overrides=[Parameter(n, value=v) for n, v in overrides])
+
+
+def test_descriptors_carry_unit_range_and_read_only(ros_context):
+    node = make_node(ros_context)
+    try:
+        values = declare_parameters(node, TABLE)
+        assert values == TABLE.defaults()
+        speed = node.describe_parameter('speed')
+        assert speed.type == ParameterType.PARAMETER_DOUBLE
+        assert speed.description == 'travel speed [m/s]'
+        assert (speed.floating_point_range[0].from_value,
+                speed.floating_point_range[0].to_value) == (0.0005, 0.2)
+        count = node.describe_parameter('count')
+        assert (count.integer_range[0].from_value, count.integer_range[0].to_value) == (1, 10)
+        assert node.describe_parameter('port').read_only
+        assert node.describe_parameter('topics').type == \
+            ParameterType.PARAMETER_STRING_ARRAY
+        assert not node.set_parameters([Parameter('speed', value=5.0)])[0].successful
+        assert not node.set_parameters([Parameter('mode', value='grey')])[0].successful
+        assert node.set_parameters([Parameter('mode', value='bright')])[0].successful
+    finally:
+        node.destroy_node()
+
+
+def test_an_int_for_a_double_is_taken_and_bad_values_refused(ros_context):
+    node = make_node(ros_context, [('speed', 0), ('topics', ['/a'])])
+    try:
+        with pytest.raises(ParameterSettingsError, match='speed = 0 m/s: out of range'):
+            declare_parameters(node, TABLE)
+    finally:
+        node.destroy_node()
+    node = make_node(ros_context, [('dwell', 2), ('count', 2), ('topics', ['/a'])])
+    try:
+        values = declare_parameters(node, TABLE)
+        assert values['count'] == 2 and values['topics'] == ['/a']
+        assert values['dwell'] == 2.0 and isinstance(values['dwell'], float)
+        assert node.get_parameter('dwell').type_ == Parameter.Type.DOUBLE
+    finally:
+        node.destroy_node()
+    node = make_node(ros_context, [('mode', 'grey')])
+    try:
+        with pytest.raises(ParameterSettingsError, match="mode = 'grey'"):
+            declare_parameters(node, TABLE)
+    finally:
+        node.destroy_node()
+
+
+def test_help_prints_the_docstring_and_every_parameter():
+    out = run('--help')
+    assert out.returncode == 0, out.stderr
+    assert 'usage: sample_node' in out.stdout and 'Declares its table' not in out.stdout
+    assert 'A small node for the run_node tests' in out.stdout
+    for name in TABLE:
+        assert f'  {name}' in out.stdout
+    assert 'speed [m/s]  double, default 0.008, range 0.0005..0.2 m/s' in out.stdout
+
+
+def test_refused_settings_exit_2_naming_the_parameter():
+    out = run('--ros-args', '-p', 'speed:=5.0')
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.strip() == ('sample_node: refused to start: sample_node: speed = 5.0 m/s: '
+                                  'out of range 0.0005..0.2 m/s')
+    out = run('--ros-args', '-p', 'enabled:=fast')
+    assert out.returncode == 2 and 'enabled' in out.stderr
+    out = run('--ros-args', '-p', 'mode:=grey')
+    assert out.returncode == 2 and "mode = 'grey'" in out.stderr
+    out = run('--fail-config')
+    assert out.returncode == 1
+    assert out.stderr.strip().splitlines()[-1] == 'sample_node: the sample is configured to fail'
+    assert 'cleanup ran' not in out.stdout     # the node never existed: nothing to clean up
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_the_node_cleanly(sig, tmp_path):
+    log = tmp_path / 'out.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([sys.executable, str(SAMPLE), '--ros-args', '-p', 'dwell:=2',
+                                 '-p', 'speed:=0.01', '-p', 'travel_sped:=1.0'],
+                                stdout=out, stderr=subprocess.STDOUT)
+        try:
+            deadline = time.monotonic() + 60.0
+            while 'values' not in log.read_text() and time.monotonic() < deadline:
+                assert proc.poll() is None, log.read_text()
+                time.sleep(0.1)
+            proc.send_signal(sig)
+            assert proc.wait(30.0) == 0, log.read_text()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    text = log.read_text()
+    assert "'speed': 0.01" in text and "'dwell': 2.0" in text and 'cleanup ran' in text
+    assert "ignoring parameters this node does not have: 'travel_sped'" in text

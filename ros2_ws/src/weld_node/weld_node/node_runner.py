@@ -1,0 +1,201 @@
+"""A node's parameters from its table, and run_node(): the main() of every node.
+
+declare_parameters(node, table) declares each parameter of the table with a
+ParameterDescriptor (the description with the unit in brackets, FloatingPointRange or
+IntegerRange, read_only), checks choices, and returns the values. run_node(NodeClass, argv)
+answers ``--help`` from the node module's docstring and the table, then does what every
+rclpy main() does: init, build the node, spin until Ctrl-C, SIGTERM or the node says it is
+finished, destroy the node, shut down; it returns the exit code (0 done, 2 refused settings,
+1 anything else that stopped the node).
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from typing import Any, Callable, Iterable
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from weld_node import parent_watch
+from weld_node.parameters import ParameterSpec, ParameterTable, is_builtin
+
+#: Exit codes of run_node.
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_REFUSED = 2
+
+_ROS_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+              bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING,
+              list: ParameterType.PARAMETER_STRING_ARRAY}
+
+
+class ParameterSettingsError(ValueError):
+    """A parameter value the table refuses (a string not among its choices, ...)."""
+
+
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """The ParameterDescriptor of a table entry: type, description [unit], range, read_only."""
+    desc = ParameterDescriptor(name=spec.name, type=_ROS_TYPES[spec.type],
+                               description=spec.full_description, read_only=spec.read_only)
+    if spec.low is not None and spec.type is float:
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif spec.low is not None and spec.type is int:
+        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                           step=1)]
+    if spec.choices:
+        desc.additional_constraints = 'one of ' + ', '.join(spec.choices)
+    return desc
+
+
+def declare_parameters(node: Node, table: ParameterTable) -> dict[str, Any]:
+    """Declare every parameter of table on node; name -> value (overrides applied).
+
+    An integer given for a double (``-p travel_speed:=1``, or ``travel_speed: 1`` in a file) is
+    taken as that double: rclpy would refuse it as the wrong type, although the number is
+    right, and the entry script's check accepts it. Names the node was given that are not in
+    its table are logged once with the closest name (a wildcard ``/**`` file section gives
+    every node the others' parameters too, so this warns and does not refuse).
+
+    :raises InvalidParameterValueException: a value outside its range (rclpy's check)
+    :raises InvalidParameterTypeException: a value of the wrong type
+    :raises ParameterSettingsError: a string not among its choices
+    """
+    # rclpy keeps the overrides (command line and --params-file) in this dict and reads them
+    # in declare_parameter; there is no public way to adjust one before it is declared.
+    overrides: dict[str, Parameter] = getattr(node, '_parameter_overrides', {})
+    for name, spec in table.items():
+        given = overrides.get(name)
+        if given is None:
+            continue
+        # Checked here first so the refusal reads like the entry script's (name, value, unit,
+        # range) rather than rclpy's.
+        problem = spec.problem(given.value)
+        if problem:
+            raise ParameterSettingsError(f'{table.node_name}: {problem}')
+        if spec.type is float and given.type_ == Parameter.Type.INTEGER:
+            overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
+    values = {}
+    for name, spec in table.items():
+        default = Parameter.Type.STRING_ARRAY if spec.type is list else spec.default
+        value = node.declare_parameter(name, default, descriptor(spec)).value
+        if spec.type is list:
+            value = list(value or [])
+        problem = spec.problem(value)
+        if problem:
+            raise ParameterSettingsError(f'{table.node_name}: {problem}')
+        values[name] = value
+    unknown = [name for name in overrides if name not in table and not is_builtin(name)]
+    if unknown:
+        node.get_logger().warning(
+            'ignoring parameters this node does not have: '
+            + ', '.join(f'{n!r}{table.suggestion(n)}' for n in sorted(unknown)))
+    choices = {name: spec for name, spec in table.items() if spec.choices}
+    if choices:
+        def check_choices(params) -> SetParametersResult:
+            for param in params:
+                spec = choices.get(param.name)
+                problem = spec.problem(param.value) if spec is not None else ''
+                if problem:
+                    return SetParametersResult(successful=False, reason=problem)
+            return SetParametersResult(successful=True)
+        node.add_on_set_parameters_callback(check_choices)
+    return values
+
+
+def user_args(argv: list[str]) -> list[str]:
+    """The arguments before --ros-args (argv without the program name)."""
+    args = list(argv[1:])
+    return args[:args.index('--ros-args')] if '--ros-args' in args else args
+
+
+def help_text(node_class: type, table: ParameterTable, usage_args: str = '') -> str:
+    """--help: usage, the node module's docstring, and every parameter of the table."""
+    module = sys.modules.get(node_class.__module__)
+    doc = (module.__doc__ or '').strip() if module is not None else ''
+    usage = (f'usage: {table.node_name} {usage_args + " " if usage_args else ""}'
+             '[--ros-args [--params-file FILE] [-p name:=value ...]]')
+    return '\n\n'.join(part for part in (usage, doc, table.help_text()) if part)
+
+
+def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
+             table: ParameterTable | None = None, node_kwargs: dict | None = None,
+             fatal_errors: Iterable[type[BaseException]] = (), fatal_code: int = EXIT_FAILED,
+             cleanup: Callable[[Node], None] | None = None,
+             finished: Callable[[Node], bool] | None = None, check_help: bool = True) -> int:
+    """The main() of a node: --help, init, spin, clean shutdown; returns the exit code.
+
+    :param node_class: builds the node (called with node_kwargs);
+        its table is ``table`` or the class attribute ``PARAMETERS``
+    :param argv: the full command line (program name first); None = sys.argv. Everything
+        from --ros-args on goes to rclpy.
+    :param table: the node's parameter table (for --help)
+    :param node_kwargs: more arguments for node_class (e.g. parameter_overrides)
+    :param fatal_errors: exceptions that mean the node cannot run as configured (a missing
+        arm file, a bag that is not MCAP): printed as one line, exit fatal_code. Refused
+        parameter values always exit EXIT_REFUSED (2).
+    :param cleanup: called with the node before it is destroyed (arc off, file closed)
+    :param finished: called between spins; True ends the node (a player at the bag's end)
+    :param check_help: answer -h/--help here (False when an argparse parser already did)
+    :return: 0 after Ctrl-C, SIGTERM or finished; 2 refused settings; fatal_code or 1
+    """
+    argv = list(sys.argv if argv is None else argv)
+    table = table if table is not None else getattr(node_class, 'PARAMETERS', None)
+    name = table.node_name if table is not None else getattr(node_class, '__name__', 'node')
+    if check_help and any(a in ('-h', '--help') for a in user_args(argv)):
+        print(help_text(node_class, table) if table is not None else
+              (sys.modules[node_class.__module__].__doc__ or '').strip())
+        return EXIT_OK
+    fatal = tuple(fatal_errors)
+    # rclpy.init installs SIGINT and SIGTERM handlers that shut the context down: spin then
+    # raises ExternalShutdownException and the finally below destroys the node.
+    rclpy.init(args=argv)
+    context = rclpy.get_default_context()
+    node = None
+    executor = None
+    code = EXIT_OK
+    try:
+        node = node_class(**(node_kwargs or {}))
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        # Started by weld_stack.py: end when it is gone, should its SIGTERM not have come.
+        parent = parent_watch.expected_parent()
+        if finished is None and parent is None:
+            executor.spin()
+        else:
+            while context.ok() and not (finished is not None and finished(node)):
+                if parent_watch.parent_gone(parent):
+                    node.get_logger().error(f'the entry script (pid {parent}) is gone: '
+                                            'shutting down')
+                    break
+                executor.spin_once(timeout_sec=parent_watch.WATCH_PERIOD)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (InvalidParameterValueException, InvalidParameterTypeException,
+            ParameterSettingsError) as exc:
+        print(f'{name}: refused to start: {exc}', file=sys.stderr)
+        code = EXIT_REFUSED
+    except fatal as exc:
+        print(f'{name}: {exc}', file=sys.stderr)
+        code = fatal_code
+    except Exception:           # a bug: say where, and still shut down cleanly
+        traceback.print_exc()
+        code = EXIT_FAILED
+    finally:
+        if node is not None:
+            try:
+                if cleanup is not None:
+                    cleanup(node)
+            finally:
+                if executor is not None:
+                    executor.shutdown(timeout_sec=1.0)
+                node.destroy_node()
+        rclpy.try_shutdown()
+    return code
