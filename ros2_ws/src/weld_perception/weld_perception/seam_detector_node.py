@@ -16,7 +16,6 @@ camera_info_tolerance_px, every frame gets a SeamPath with found=false and the r
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 
