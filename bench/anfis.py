@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 from weld_anfis.ik_model import (AnfisIK, IKModel, TrainConfig,  # noqa: E402
                                  default_model_file, solve_seam, train_ik_model)
-from weld_kinematics.arm_model import load_arm  # noqa: E402
+from weld_geometry.arm_model import load_arm  # noqa: E402
 from weld_kinematics.kinematics import inverse_position  # noqa: E402
 
 N_ERROR = 50_000

@@ -32,7 +32,7 @@ import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
-from weld_kinematics.arm_model import load_arm  # noqa: E402
+from weld_geometry.arm_model import load_arm  # noqa: E402
 
 from weld_driver import plan_executor as ex  # noqa: E402
 from weld_driver import torch  # noqa: E402

@@ -39,7 +39,7 @@ def measure_latency(bag: pathlib.Path, frames: int, timeout: float, rate: float)
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import CompressedImage
     from weld_msgs import qos
-    from weld_kinematics.trajectory_wire import stamp_of
+    from weld_msgs.cdr import header_stamp
     from weld_msgs.msg import WeldTrajectory
 
     options = StackOptions(bag=bag, only=['bag_player', 'seam_detector', 'anfis_ik',
@@ -68,11 +68,11 @@ def measure_latency(bag: pathlib.Path, frames: int, timeout: float, rate: float)
     # 0.5 MB trajectory in Python, which would time this program rather than the stack.
     def on_plan(data: bytes):
         with lock:
-            plan_lat.append(age_ms(*stamp_of(data)))
+            plan_lat.append(age_ms(*header_stamp(data)))
 
     def on_image(data: bytes):
         with lock:
-            image_lat.append(age_ms(*stamp_of(data)))
+            image_lat.append(age_ms(*header_stamp(data)))
 
     node.create_subscription(WeldTrajectory, qos.TRAJECTORY, on_plan,
                              rclpy.qos.QoSProfile(depth=50), raw=True)

@@ -30,8 +30,9 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from weld_kinematics.arm_model import ArmModel, load_arm
-from weld_kinematics.kinematics import forward_position, inverse_position, jacobian
+from weld_geometry.arm_model import ArmModel, load_arm
+from weld_geometry.forward_kinematics import forward_position
+from weld_kinematics.kinematics import inverse_position, jacobian
 from weld_kinematics.trajectory_planner import PlannerConfig, plan_weld
 
 
@@ -73,14 +74,14 @@ def node_latency(arm: ArmModel, seam_q: np.ndarray, frames: int) -> dict[str, fl
 
     Publishes the seam's JointPath at 30 Hz, stamped at publication, with publish_unchanged so
     every one is planned; receives the WeldTrajectory raw and reads its stamp without
-    deserialising the ~4400 points (trajectory_wire.stamp_of).
+    deserialising the ~4400 points (weld_msgs.cdr.header_stamp).
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from trajectory_msgs.msg import JointTrajectoryPoint
     from weld_msgs.msg import JointPath, WeldTrajectory
+    from weld_msgs.cdr import header_stamp
     from weld_msgs.qos import JOINT_PATH, TRAJECTORY, qos_for
-    from weld_kinematics.trajectory_wire import stamp_of
 
     # The test harness's domain claim, so a concurrent test run never hears this one.
     from weld_supervisor.ros_domain import claim_domain_id
@@ -100,7 +101,7 @@ def node_latency(arm: ArmModel, seam_q: np.ndarray, frames: int) -> dict[str, fl
     latencies: list[float] = []
 
     def on_raw(data: bytes) -> None:
-        sec, nsec = stamp_of(data)
+        sec, nsec = header_stamp(data)
         latencies.append((node.get_clock().now().nanoseconds - (sec * 10 ** 9 + nsec)) * 1e-6)
 
     try:

@@ -25,5 +25,8 @@ setup(
             'anfis_ik = weld_anfis.anfis_ik_node:main',
             'weld-anfis-train = weld_anfis.train:main',
         ],
+        'weld_node.parameters': [
+            'anfis_ik = weld_anfis.node_parameters:ANFIS_IK',
+        ],
     },
 )

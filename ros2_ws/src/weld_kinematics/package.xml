@@ -3,7 +3,7 @@
 <package format="3">
   <name>weld_kinematics</name>
   <version>0.1.0</version>
-  <description>The arm: its description file, DH forward and inverse kinematics, Jacobian, and the constant-speed weld trajectory planner.</description>
+  <description>Planning: closed-form inverse kinematics, Jacobian, and the constant-speed weld trajectory planner.</description>
   <maintainer email="maintainers@weld-stack.org">Weld Stack Maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>weld_geometry</exec_depend>
   <exec_depend>weld_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

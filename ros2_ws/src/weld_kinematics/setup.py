@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='Weld Stack Maintainers',
     maintainer_email='maintainers@weld-stack.org',
-    description='The arm: its description file, DH forward and inverse kinematics, Jacobian, and the constant-speed weld trajectory planner.',
+    description='Planning: closed-form inverse kinematics, Jacobian, and the constant-speed weld trajectory planner.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -18,9 +18,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs
 )
 
-# The topic and QoS contract (python/qos.py) is installed beside the generated Python
-# modules, as weld_msgs.qos, so every node imports it from the package that owns the types.
-install(FILES python/qos.py DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}")
+# The topic and QoS contract (python/qos.py) and the header-stamp peek into serialised
+# messages (python/cdr.py) are installed beside the generated Python modules, as weld_msgs.qos
+# and weld_msgs.cdr, so every node imports them from the package that owns the types.
+install(FILES python/qos.py python/cdr.py DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}")
 
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()

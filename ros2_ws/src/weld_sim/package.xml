@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>weld_geometry</exec_depend>
   <exec_depend>weld_msgs</exec_depend>
   <exec_depend>weld_perception</exec_depend>
   <exec_depend>weld_driver</exec_depend>

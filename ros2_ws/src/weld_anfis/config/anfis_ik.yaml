@@ -1,4 +1,5 @@
-# Defaults of the anfis_ik node (weld_anfis). Units: [m], steps [1].
+# Defaults of the anfis_ik node (weld_anfis). Units: [m], steps [1]. The table in
+# weld_anfis/node_parameters.py is the source (`anfis_ik --help`); a test keeps this file equal.
 anfis_ik:
   ros__parameters:
     model_file: ''              # '' = share/weld_anfis/models/weld_arm_3dof.anfis.json

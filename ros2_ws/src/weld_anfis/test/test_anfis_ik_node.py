@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from weld_kinematics.arm_model import load_arm
-from weld_kinematics.kinematics import forward_position
+from weld_geometry.arm_model import load_arm
+from weld_geometry.forward_kinematics import forward_position
 
 ROOT = pathlib.Path(__file__).resolve().parents[4]
 PARAMS = ROOT / 'ros2_ws' / 'src' / 'weld_anfis' / 'config' / 'anfis_ik.yaml'
@@ -92,7 +92,7 @@ def test_seam_in_joint_path_out(spawn, ros_context):
 
 def test_node_refuses_a_model_for_another_arm(tmp_path):
     import yaml
-    arm_file = ROOT / 'ros2_ws' / 'src' / 'weld_kinematics' / 'config' / 'arm.yaml'
+    arm_file = ROOT / 'ros2_ws' / 'src' / 'weld_geometry' / 'config' / 'arm.yaml'
     data = yaml.safe_load(arm_file.read_text())
     data['dh']['a3'] = 0.25
     other = tmp_path / 'other_arm.yaml'

@@ -10,10 +10,11 @@ from weld_anfis import ik_model
 from weld_anfis.errors import AnfisError, ModelFileError, TrainingError
 from weld_anfis.ik_model import (AnfisIK, IKModel, TrainConfig, Volume, default_model_file,
                                  solve_seam, train_ik_model, training_data)
-from weld_anfis.seam_resample import resample_polyline
 from weld_anfis.train import main as train_main
-from weld_kinematics.arm_model import load_arm
-from weld_kinematics.kinematics import forward_position, inverse_position
+from weld_geometry.arm_model import load_arm
+from weld_geometry.errors import GeometryError
+from weld_geometry.forward_kinematics import forward_position
+from weld_kinematics.kinematics import inverse_position
 
 TINY = TrainConfig(n_mfs=(3, 3, 2), grid=(9, 9, 3), n_check=200, epochs=2)
 
@@ -136,18 +137,16 @@ def test_reach_is_checked_even_inside_a_generous_volume(arm, default_model):
     assert '(0.6000, 0.0000, 0.1000) m: out of reach' in sol.reason[0]
 
 
-def test_resample_keeps_both_ends_at_the_spacing():
-    pts = np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.01, 0.0, 0.0], [0.01, 0.0105, 0.0]])
-    out = resample_polyline(pts, 0.001)
-    assert out.shape == (22, 3)                 # 20.5 mm -> 21 intervals, 22 points
-    assert np.array_equal(out[0], pts[0]) and np.allclose(out[-1], pts[-1], atol=1e-15)
-    steps = np.linalg.norm(np.diff(out, axis=0), axis=1)
-    assert np.allclose(steps[:-1], 0.001) and steps[-1] == pytest.approx(0.0005)
-    assert resample_polyline(pts[:1], 0.001).shape == (1, 3)
-    with pytest.raises(AnfisError, match='spacing = 0'):
-        resample_polyline(pts, 0)
-    with pytest.raises(AnfisError, match='seam point 1'):
-        resample_polyline(np.array([[0, 0, 0], [np.inf, 0, 0]]), 0.001)
+def test_solve_seam_refuses_a_bad_spacing_or_seam_by_name(arm, default_model):
+    """The resampling itself is weld_geometry.polyline's (tested there)."""
+    ik = AnfisIK(default_model, arm)
+    pts = np.array([[0.20, 0.0, arm.plate_surface_z], [0.25, 0.0, arm.plate_surface_z]])
+    with pytest.raises(GeometryError, match='spacing = 0'):
+        solve_seam(ik, pts, 0, 0, 1e-3)
+    with pytest.raises(GeometryError, match='seam point 1'):
+        solve_seam(ik, np.array([[0.2, 0, 0], [np.inf, 0, 0]]), 0.001, 0, 1e-3)
+    with pytest.raises(GeometryError, match=r'seam has shape \(2, 2\)'):
+        solve_seam(ik, pts[:, :2], 0.001, 0, 1e-3)
 
 
 def test_solve_seam_raises_to_the_torch_and_refuses_bad_seams(arm, default_model):

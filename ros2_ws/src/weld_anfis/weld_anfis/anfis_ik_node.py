@@ -26,8 +26,8 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from weld_anfis.errors import AnfisError
 from weld_anfis.ik_model import AnfisIK, IKModel, Volume, default_model_file, solve_seam
-from weld_kinematics.arm_model import load_arm
-from weld_kinematics.errors import KinematicsError
+from weld_geometry.arm_model import load_arm
+from weld_geometry.errors import GeometryError
 from weld_msgs.msg import JointPath, SeamPath
 from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, SEAM_PATH, qos_for
 
@@ -181,7 +181,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         node = AnfisIkNode()
         rclpy.spin(node)
-    except (AnfisError, KinematicsError) as exc:
+    except (AnfisError, GeometryError) as exc:
         print(f'anfis_ik: {exc}', file=sys.stderr)
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):

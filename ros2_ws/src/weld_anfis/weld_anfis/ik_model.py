@@ -33,10 +33,11 @@ import numpy as np
 
 from weld_anfis import anfis
 from weld_anfis.errors import ModelFileError, TrainingError
-from weld_anfis.seam_resample import resample_polyline
-from weld_kinematics.arm_model import ArmModel
-from weld_kinematics.kinematics import (elbow_height, forward_position, inverse_position,
-                                        reach_margin, refine_dls, within_limits)
+from weld_geometry.arm_model import ArmModel
+from weld_geometry.forward_kinematics import (elbow_height, forward_position, reach_margin,
+                                              within_limits)
+from weld_geometry.polyline import as_polyline, resample_by_spacing
+from weld_kinematics.kinematics import inverse_position, refine_dls
 
 FORMAT = 'weld_anfis/ik_model'
 FORMAT_VERSION = 1
@@ -411,8 +412,9 @@ def solve_seam(ik: AnfisIK, seam_points: np.ndarray, point_spacing: float,
     :param max_position_error: [m] refuse the seam when any point's |FK(q) - target| exceeds it
     :return: SeamSolution; refused (ok False) when any point is outside the trained volume, the
         reach or the joint limits, or its error exceeds max_position_error
+    :raises GeometryError: (a ValueError) for a bad spacing, no points or a non-finite point
     """
-    targets = resample_polyline(seam_points, point_spacing)
+    targets = resample_by_spacing(as_polyline(seam_points, dim=3, name='seam'), point_spacing)
     targets[:, 2] += ik.arm.contact_tip_to_work
     sol = ik.solve(targets, refine_steps)
     if not sol.all_ok:

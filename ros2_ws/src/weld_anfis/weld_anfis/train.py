@@ -29,9 +29,9 @@ import numpy as np  # noqa: E402
 from weld_anfis.errors import AnfisError  # noqa: E402
 from weld_anfis.ik_model import (AnfisIK, IKModel, TrainConfig, Volume,  # noqa: E402
                                  random_data, train_ik_model)
-from weld_kinematics.arm_model import ArmModel, load_arm  # noqa: E402
-from weld_kinematics.errors import KinematicsError  # noqa: E402
-from weld_kinematics.kinematics import forward_position  # noqa: E402
+from weld_geometry.arm_model import ArmModel, load_arm  # noqa: E402
+from weld_geometry.errors import GeometryError  # noqa: E402
+from weld_geometry.forward_kinematics import forward_position  # noqa: E402
 
 #: Held-out evaluation points (seeded apart from the checking data).
 N_EVAL = 20000
@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
             report_png = stem.parent / f'{stem.name}.report.png'
             write_figure(model, arm, report_png)
             written.append(report_png)
-    except (AnfisError, KinematicsError) as exc:
+    except (AnfisError, GeometryError) as exc:
         print(f'weld-anfis-train: {exc}', file=sys.stderr)
         return 2
     ev = model.training['evaluation']

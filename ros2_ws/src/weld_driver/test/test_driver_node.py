@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectoryPoint
-from weld_kinematics.kinematics import forward_position
+from weld_geometry.forward_kinematics import forward_position
 from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
 from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
                            TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)

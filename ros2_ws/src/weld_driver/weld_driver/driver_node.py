@@ -11,7 +11,6 @@ Service /weld/start (std_srvs/Trigger). Publishes /joint_states, /weld/tcp_pose,
 
 from __future__ import annotations
 
-import math
 import sys
 
 import numpy as np
@@ -27,10 +26,11 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
-from weld_kinematics.arm_model import load_arm
-from weld_kinematics.errors import ArmFileError
-from weld_kinematics.kinematics import forward_transform
-from weld_kinematics.trajectory_wire import stamp_of
+from weld_geometry.arm_model import load_arm
+from weld_geometry.errors import ArmFileError
+from weld_geometry.forward_kinematics import forward_transform
+from weld_geometry.rotations import matrix_to_quaternion
+from weld_msgs.cdr import header_stamp
 from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
 from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
                            TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)
@@ -107,18 +107,6 @@ def plan_from_msg(msg: WeldTrajectory, arm_joint_names: list[str]) -> ex.Plan:
                                velocities, msg.arc_on_time, msg.weld_start_time,
                                msg.weld_end_time, msg.arc_off_time, msg.wire_feed_speed,
                                msg.voltage, _stamp_tuple(msg.header.stamp))
-
-
-def _quaternion(rot: np.ndarray) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation matrix."""
-    w = math.sqrt(max(0.0, 1.0 + rot[0, 0] + rot[1, 1] + rot[2, 2])) / 2.0
-    x = math.copysign(math.sqrt(max(0.0, 1.0 + rot[0, 0] - rot[1, 1] - rot[2, 2])) / 2.0,
-                      rot[2, 1] - rot[1, 2])
-    y = math.copysign(math.sqrt(max(0.0, 1.0 - rot[0, 0] + rot[1, 1] - rot[2, 2])) / 2.0,
-                      rot[0, 2] - rot[2, 0])
-    z = math.copysign(math.sqrt(max(0.0, 1.0 - rot[0, 0] - rot[1, 1] + rot[2, 2])) / 2.0,
-                      rot[1, 0] - rot[0, 1])
-    return x, y, z, w
 
 
 class DriverNode(Node):
@@ -239,7 +227,7 @@ class DriverNode(Node):
     # --- callbacks ----------------------------------------------------------------------------
     def _on_trajectory(self, data: bytes) -> None:
         if self.executor_core.state == ex.EXECUTING:
-            stamp = stamp_of(data)
+            stamp = header_stamp(data)
             if stamp != self._last_ignored_stamp:
                 self._last_ignored_stamp = stamp
                 self.get_logger().warning(f'trajectory stamped {stamp} ignored: a plan is '
@@ -301,7 +289,7 @@ class DriverNode(Node):
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(
                 float, t[:3, 3])
             (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
-             pose.pose.orientation.w) = _quaternion(t[:3, :3])
+             pose.pose.orientation.w) = map(float, matrix_to_quaternion(t[:3, :3]))
             self.pub_tcp.publish(pose)
         self._publish_torch(stamp)
         self._publish_execution(stamp, snap)

@@ -1,6 +1,6 @@
 # The weld arm: a 3-DOF Dynamixel X-series arm (base yaw, shoulder, elbow) carrying a MIG torch,
 # the arm of AL-Karkhi et al. 2022 (eqs. 16-24). Every package reads this one file through
-# weld_kinematics.arm_model.load_arm().
+# weld_geometry.arm_model.load_arm() (override the file with $WELD_ARM_FILE).
 #
 # Units: lengths [m], angles [rad], joint speeds [rad/s], accelerations [rad/s^2].
 # Frames: base_link at the robot base on the plate plane (x forward, y left, z up); tool0 is the
@@ -58,7 +58,10 @@ elbow: up
 torch:
   contact_tip_to_work: 0.015   # [m] CTWD: torch tip height above the seam while welding
 
-plate_surface_z: 0.0           # [m] height of the plate top surface in base_link
+# [m] height of the plate top surface in base_link. This file owns it: a camera calibration
+# states the plane it saw too, and every load of one is checked against this value
+# (ArmModel.check_plate_surface_z); a mismatch stops the stack with both files named.
+plate_surface_z: 0.0
 
 # The plate area under the fixed camera, at the plate surface [m, base_link].
 workspace:

@@ -159,3 +159,13 @@ def test_project_to_polyline_refuses_mismatched_or_bad_input():
         project_to_polyline(np.zeros((2, 3)), L_SHAPE)
     with pytest.raises(GeometryError, match='polyline point 0'):
         project_to_polyline(np.zeros((2, 2)), np.array([[np.nan, 0.0], [1.0, 1.0]]))
+
+
+def test_resample_by_spacing_of_a_seam_with_a_repeated_corner():
+    """The ANFIS seam case (weld_anfis solve_seam): 20.5 mm -> 21 intervals, 22 points."""
+    pts = np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.01, 0.0, 0.0], [0.01, 0.0105, 0.0]])
+    out = resample_by_spacing(pts, 0.001)
+    assert out.shape == (22, 3)
+    assert np.array_equal(out[0], pts[0]) and np.array_equal(out[-1], pts[-1])
+    steps = np.linalg.norm(np.diff(out, axis=0), axis=1)
+    assert np.allclose(steps[:-1], 0.001) and steps[-1] == pytest.approx(0.0005)

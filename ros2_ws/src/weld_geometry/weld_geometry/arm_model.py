@@ -1,7 +1,10 @@
 """The arm description: one YAML file (config/arm.yaml) that every package of the stack reads.
 
 Pure Python (no rclpy). ``load_arm()`` validates every value and raises ArmFileError naming the
-key and the bad value, so a typo in the file never reaches the servos.
+key and the bad value, so a typo in the file never reaches the servos. The servo position
+mapping lives here too, once for every package (driver, simulator, metrics):
+``ticks = zero_offset_ticks + direction * q / rad_per_tick`` (``JointSpec.to_ticks``,
+``ArmModel.to_ticks``). The forward kinematics of this model are in ``forward_kinematics``.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from weld_kinematics.errors import ArmFileError
+from weld_geometry.errors import ArmFileError
 
 #: Name of the environment variable that overrides the default arm file.
 ARM_FILE_ENV = 'WELD_ARM_FILE'
@@ -35,6 +38,26 @@ class JointSpec:
     max_position: float           # [rad]
     max_velocity: float           # [rad/s]
     max_acceleration: float       # [rad/s^2]
+    ticks_per_revolution: int = 4096  # [ticks] servo resolution (one turn)
+
+    @property
+    def rad_per_tick(self) -> float:
+        """[rad] one servo position step."""
+        return 2.0 * math.pi / self.ticks_per_revolution
+
+    def to_ticks(self, q: float) -> int:
+        """Servo goal position [ticks], rounded to the nearest, for a joint angle q [rad]."""
+        return int(round(self.zero_offset_ticks + self.direction * q / self.rad_per_tick))
+
+    def to_rad(self, ticks: int) -> float:
+        """Joint angle [rad] of a servo position [ticks]."""
+        return (ticks - self.zero_offset_ticks) * self.direction * self.rad_per_tick
+
+    def tick_limits(self) -> tuple[int, int]:
+        """(min, max) position [ticks] matching the joint limits, clipped to one turn."""
+        a, b = self.to_ticks(self.min_position), self.to_ticks(self.max_position)
+        lo, hi = min(a, b), max(a, b)
+        return max(0, lo), min(self.ticks_per_revolution - 1, hi)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +113,34 @@ class ArmModel:
         """[rad] one servo position step."""
         return 2.0 * math.pi / self.ticks_per_revolution
 
+    def to_ticks(self, q: np.ndarray) -> np.ndarray:
+        """Servo positions [ticks] (..., 3), rounded to whole ticks (as float), of q (..., 3) [rad].
+
+        Vectorised ``JointSpec.to_ticks`` of every joint; not clipped to the tick limits.
+        """
+        offset = np.array([j.zero_offset_ticks for j in self.joints], dtype=float)
+        direction = np.array([j.direction for j in self.joints], dtype=float)
+        return np.rint(offset + direction * np.asarray(q, dtype=float) / self.rad_per_tick)
+
+    def from_ticks(self, ticks: np.ndarray) -> np.ndarray:
+        """Joint angles [rad] (..., 3) of servo positions [ticks] (..., 3)."""
+        offset = np.array([j.zero_offset_ticks for j in self.joints], dtype=float)
+        direction = np.array([j.direction for j in self.joints], dtype=float)
+        return (np.asarray(ticks, dtype=float) - offset) * direction * self.rad_per_tick
+
+    def check_plate_surface_z(self, value: float, source: str) -> None:
+        """Refuse another file's plate height unless it is this arm file's.
+
+        The arm file owns ``plate_surface_z`` (the plate top in base_link); a camera
+        calibration also states the plane it saw, and the two must agree to 1 um.
+        :raises ArmFileError: naming both files and both values
+        """
+        if not (isinstance(value, (int, float)) and math.isfinite(value)
+                and abs(value - self.plate_surface_z) <= 1e-6):
+            raise ArmFileError(f'{source}: plate_surface_z = {value!r} m does not match the arm '
+                               f'file {self.source or "<arm>"} ({self.plate_surface_z} m), '
+                               'which owns it; recalibrate, or correct one of the two')
+
     def geometry(self) -> dict[str, float]:
         """The values a kinematic model (e.g. a trained ANFIS) depends on."""
         return {'d1': self.d1, 'a2': self.a2, 'a3': self.a3, 'elbow': self.elbow}
@@ -109,7 +160,7 @@ def default_arm_file() -> pathlib.Path:
     candidates = [here.parent / 'config' / 'arm.yaml']
     try:
         from ament_index_python.packages import get_package_share_directory
-        candidates.append(pathlib.Path(get_package_share_directory('weld_kinematics'))
+        candidates.append(pathlib.Path(get_package_share_directory('weld_geometry'))
                           / 'config' / 'arm.yaml')
     except (ImportError, LookupError, ValueError):
         pass
@@ -183,6 +234,7 @@ def arm_from_dict(data: Any, source: str = '<dict>') -> ArmModel:
             max_position=_number(j, 'max_position', where, -math.pi, math.pi),
             max_velocity=_number(j, 'max_velocity', where, 1e-3, 50.0),
             max_acceleration=_number(j, 'max_acceleration', where, 1e-3, 1000.0),
+            ticks_per_revolution=ticks,
         )
         if spec.min_position >= spec.max_position:
             raise ArmFileError(f'{where}: min_position {spec.min_position} must be below '

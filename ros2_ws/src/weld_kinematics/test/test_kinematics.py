@@ -1,15 +1,15 @@
-"""weld_kinematics core: arm file, FK, closed-form IK (both branches), Jacobian, DLS refinement."""
+"""weld_kinematics core: closed-form IK (both branches), Jacobian, DLS refinement.
+
+The arm file and the forward kinematics are weld_geometry's, tested there.
+"""
 
 import numpy as np
 import pytest
 
-from weld_kinematics.arm_model import ArmFileError, arm_from_dict, load_arm
-from weld_kinematics.kinematics import (elbow_height, forward_position, forward_transform,
-                                        inverse_position, jacobian, manipulability,
-                                        near_singularity, reach_margin, refine_dls,
-                                        tool_quaternion, within_limits)
-
-import yaml
+from weld_geometry.arm_model import load_arm
+from weld_geometry.forward_kinematics import elbow_height, forward_position, reach_margin
+from weld_kinematics.kinematics import (inverse_position, jacobian, manipulability,
+                                        near_singularity, refine_dls)
 
 
 @pytest.fixture(scope='module')
@@ -59,14 +59,6 @@ def test_corrected_eq22_against_the_printed_one(arm):
     assert np.allclose(forward_position(arm, q), p, atol=1e-12)
 
 
-def test_transform_matches_position_and_is_rigid(arm):
-    q = inverse_position(arm, workspace_points(arm, 50)).q
-    t = forward_transform(arm, q)
-    assert np.allclose(t[:, :3, 3], forward_position(arm, q), atol=1e-14)
-    rot = t[:, :3, :3]
-    assert np.allclose(rot @ np.swapaxes(rot, 1, 2), np.eye(3), atol=1e-12)
-
-
 def test_jacobian_matches_finite_differences(arm):
     q = inverse_position(arm, workspace_points(arm, 100)).q
     eps = 1e-6
@@ -99,19 +91,6 @@ def test_dls_refinement_converges(arm):
     assert np.array_equal(refine_dls(arm, start, p, steps=0), start)
 
 
-def test_bad_arm_file_names_the_value(tmp_path, arm):
-    data = yaml.safe_load(open(arm.source))
-    data['joints'][1]['max_velocity'] = -2.0
-    with pytest.raises(ArmFileError, match=r'joints\[1\]\.max_velocity = -2\.0'):
-        arm_from_dict(data)
-    data = yaml.safe_load(open(arm.source))
-    data['home_position'] = [0.0, 3.0, 0.0]
-    with pytest.raises(ArmFileError, match=r'home_position\[1\] = 3\.0'):
-        arm_from_dict(data)
-    with pytest.raises(ArmFileError, match='cannot read arm file'):
-        load_arm(tmp_path / 'missing.yaml')
-
-
 def test_the_two_branches_mirror_each_other_and_up_has_the_higher_elbow(arm):
     p = workspace_points(arm, 1000, seed=4)
     up = inverse_position(arm, p, elbow='up')
@@ -135,37 +114,6 @@ def test_singularities_are_found_and_refused(arm):
     assert not over_base.success[0] and 'singularity' in over_base.reason[0]
     assert reach_margin(arm, forward_position(arm, stretched)) == pytest.approx(0.0, abs=1e-12)
     assert np.all(reach_margin(arm, workspace_points(arm, 500)) > 0.03)
-
-
-def test_within_limits_names_every_joint(arm):
-    inside = arm.home_position
-    assert within_limits(arm, inside)
-    for k in range(3):
-        q = inside.copy()
-        q[k] = arm.upper_limits[k] + 0.01
-        assert not within_limits(arm, q)
-
-
-def test_tool_quaternion_is_the_rotation_of_forward_transform(arm):
-    q = np.random.default_rng(5).uniform(-1.5, 1.5, (200, 3))
-    x, y, z, w = np.moveaxis(tool_quaternion(arm, q), -1, 0)
-    rot = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                             -1),
-                    np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                             -1),
-                    np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-                             -1)], -2)
-    assert np.allclose(rot, forward_transform(arm, q)[:, :3, :3], atol=1e-12)
-    assert np.allclose(np.linalg.norm(tool_quaternion(arm, q), axis=-1), 1.0)
-
-
-def test_default_arm_limits_fit_the_servo_position_range(arm):
-    """Every joint's range maps into 0..4095 ticks (XM430 position mode, no wrap-around)."""
-    for j in arm.joints:
-        ticks = [j.zero_offset_ticks + j.direction * v / arm.rad_per_tick
-                 for v in (j.min_position, j.max_position)]
-        assert 0 <= min(ticks) and max(ticks) <= arm.ticks_per_revolution - 1, j.name
-        assert j.max_velocity <= 4.8   # XM430-W350 no-load speed at 12 V [rad/s]
 
 
 def test_default_arm_reaches_the_whole_workspace_and_home_is_clear(arm):

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import yaml
 
-from weld_kinematics.arm_model import load_arm
+from weld_geometry.arm_model import load_arm
+from weld_geometry.forward_kinematics import forward_position
 from weld_kinematics.errors import JointPathError, PlannerConfigError, PlanningError
-from weld_kinematics.kinematics import forward_position, inverse_position
+from weld_kinematics.kinematics import inverse_position
 from weld_kinematics.trajectory_planner import (PARAMETERS, PlannerConfig, plan_weld,
                                                 validate_joint_path, weld_arc_length)
 

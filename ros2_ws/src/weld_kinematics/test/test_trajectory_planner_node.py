@@ -15,8 +15,9 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from weld_msgs.msg import JointPath, WeldTrajectory
 from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, TOOL_PATH, TRAJECTORY, qos_for
 
-from weld_kinematics.arm_model import load_arm
-from weld_kinematics.kinematics import forward_position, inverse_position
+from weld_geometry.arm_model import load_arm
+from weld_geometry.forward_kinematics import forward_position
+from weld_kinematics.kinematics import inverse_position
 from weld_kinematics.trajectory_planner import PARAMETERS, plan_weld
 from weld_kinematics.trajectory_planner_node import (NODE_PARAMETERS, TrajectoryPlannerNode,
                                                      plan_to_message, tool_path_indices)

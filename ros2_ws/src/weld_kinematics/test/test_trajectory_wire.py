@@ -5,13 +5,14 @@ import pytest
 from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Header
+from weld_msgs.cdr import header_stamp
 from weld_msgs.msg import WeldTrajectory
 
-from weld_kinematics.arm_model import load_arm
+from weld_geometry.arm_model import load_arm
 from weld_kinematics.kinematics import inverse_position
 from weld_kinematics.trajectory_planner import PlannerConfig, plan_weld
 from weld_kinematics.trajectory_planner_node import plan_to_message
-from weld_kinematics.trajectory_wire import encode_weld_trajectory, stamp_of
+from weld_kinematics.trajectory_wire import encode_weld_trajectory
 
 
 @pytest.fixture(scope='module')
@@ -41,4 +42,4 @@ def test_encoded_bytes_are_the_rclpy_serialisation(arm, frame_id, speed, period)
     assert np.array_equal([pt.accelerations for pt in msg.trajectory.points],
                           plan.accelerations)
     assert msg.note == plan.note and msg.voltage == plan.voltage
-    assert stamp_of(data) == (1234, 987654321)
+    assert header_stamp(data) == (1234, 987654321)

@@ -28,10 +28,10 @@ from typing import Callable
 
 import numpy as np
 
-from weld_kinematics.arm_model import ArmModel
+from weld_geometry.arm_model import ArmModel
+from weld_geometry.forward_kinematics import elbow_height, forward_position, within_limits
 from weld_kinematics.errors import JointPathError, PlannerConfigError, PlanningError
-from weld_kinematics.kinematics import (elbow_height, forward_position, inverse_position,
-                                        within_limits)
+from weld_kinematics.kinematics import inverse_position
 
 #: Free motions (approach, descent, lift, return) use this fraction of each joint's velocity and
 #: acceleration limit, so that sampling and rounding never push them over the limit.

@@ -33,9 +33,10 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from weld_msgs.msg import JointPath, WeldTrajectory
 from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, TOOL_PATH, TRAJECTORY, qos_for
 
-from weld_kinematics.arm_model import ArmModel, load_arm
+from weld_geometry.arm_model import ArmModel, load_arm
+from weld_geometry.errors import GeometryError
+from weld_geometry.forward_kinematics import tool_quaternion
 from weld_kinematics.errors import KinematicsError, PlannerConfigError, PlanningError
-from weld_kinematics.kinematics import tool_quaternion
 from weld_kinematics.trajectory_planner import PARAMETERS, PlannerConfig, WeldPlan, plan_weld
 from weld_kinematics.trajectory_wire import encode_weld_trajectory
 
@@ -306,7 +307,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         node = TrajectoryPlannerNode()
         rclpy.spin(node)
-    except KinematicsError as exc:
+    except (KinematicsError, GeometryError) as exc:
         print(f'{NODE_NAME}: {exc}', file=sys.stderr)
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -132,8 +132,3 @@ def encode_weld_trajectory(plan: WeldPlan, joint_names: list[str], stamp_sec: in
     w.string(plan.note)
     return bytes(w.buf)
 
-
-def stamp_of(data: bytes) -> tuple[int, int]:
-    """(sec, nanosec) of header.stamp of serialised CDR bytes of any message that starts with a
-    std_msgs/Header (a WeldTrajectory, say), without deserialising the rest."""
-    return struct.unpack_from('<iI', data, 4)

@@ -38,11 +38,10 @@ def test_standard_scenes_cover_every_layout_in_the_workspace():
         assert 0.3e-3 <= s.gap_m <= 3e-3
 
 
-def test_workspace_matches_the_arm_file():
-    from weld_kinematics.arm_model import load_arm
+def test_workspace_is_the_arm_files():
+    from weld_geometry.arm_model import load_arm
     arm = load_arm()
-    assert tuple(arm.workspace_x) == sr.WORKSPACE_X
-    assert tuple(arm.workspace_y) == sr.WORKSPACE_Y
+    assert sr.workspace() == (arm.workspace_x, arm.workspace_y)
 
 
 def test_ground_truth_is_the_camera_projection_of_the_seam(camera):

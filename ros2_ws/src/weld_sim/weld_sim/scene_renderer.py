@@ -27,37 +27,47 @@ and (in noisy scenes) arc flash and spatter change from frame to frame.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any
 
 import cv2
 import numpy as np
 
+from weld_geometry.arm_model import default_arm_file, load_arm
+from weld_msgs.msg import SeamPath
 from weld_perception.camera_model import CameraModel, load_camera_model
 from weld_sim.errors import SceneError
 
 LAYOUTS = ('horizontal', 'vertical', 'oblique', 't_joint', 'curved', 'no_joint', 'empty_table')
 
-# The plate area under the camera [m, base_link]; the same numbers as the workspace in
-# weld_kinematics config/arm.yaml (a test checks they agree). Copied, not imported, so the
-# renderer does not depend on the kinematics package.
-WORKSPACE_X = (0.15, 0.35)
-WORKSPACE_Y = (-0.12, 0.12)
 GAP_RANGE_M = (0.3e-3, 3.0e-3)
 SEAM_LENGTH_RANGE_M = (0.100, 0.200)
 IMAGE_MARGIN_PX = 16.0          # seam ends must lie at least this far inside the image
 
-# SeamPath constants (weld_msgs/msg/SeamPath.msg), repeated so the renderer needs no ROS import.
-ORIENTATION_UNKNOWN = 0
-ORIENTATION_HORIZONTAL = 1
-ORIENTATION_VERTICAL = 2
-ORIENTATION_OBLIQUE = 3
-ORIENTATION_CURVED = 4
-JOINT_UNKNOWN = 0
-JOINT_BUTT = 1
-JOINT_T = 2
+# The SeamPath constants (weld_msgs/msg/SeamPath.msg, generated; no rclpy needed).
+ORIENTATION_UNKNOWN = SeamPath.ORIENTATION_UNKNOWN
+ORIENTATION_HORIZONTAL = SeamPath.ORIENTATION_HORIZONTAL
+ORIENTATION_VERTICAL = SeamPath.ORIENTATION_VERTICAL
+ORIENTATION_OBLIQUE = SeamPath.ORIENTATION_OBLIQUE
+ORIENTATION_CURVED = SeamPath.ORIENTATION_CURVED
+JOINT_UNKNOWN = SeamPath.JOINT_UNKNOWN
+JOINT_BUTT = SeamPath.JOINT_BUTT
+JOINT_T = SeamPath.JOINT_T
 
 N_SEAM_POINTS = 41              # ground-truth polyline samples, start to end
+
+
+@functools.lru_cache(maxsize=4)
+def _arm_workspace(path: str) -> tuple[tuple[float, float], tuple[float, float]]:
+    arm = load_arm(path)
+    return arm.workspace_x, arm.workspace_y
+
+
+def workspace() -> tuple[tuple[float, float], tuple[float, float]]:
+    """The plate area under the camera, (x range, y range) [m, base_link]: the workspace of the
+    arm file in use (read once per file), where every scene's seam must lie."""
+    return _arm_workspace(str(default_arm_file()))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,12 +138,13 @@ class SceneSpec:
                 raise SceneError(f'{self.name}: bulge_m {self.bulge_m!r} must be below half the '
                                  f'chord ({chord / 2:.4f} m)')
             pts = self.seam_polyline()
-            bad = ((pts[:, 0] < WORKSPACE_X[0]) | (pts[:, 0] > WORKSPACE_X[1])
-                   | (pts[:, 1] < WORKSPACE_Y[0]) | (pts[:, 1] > WORKSPACE_Y[1]))
+            wx, wy = workspace()
+            bad = ((pts[:, 0] < wx[0]) | (pts[:, 0] > wx[1])
+                   | (pts[:, 1] < wy[0]) | (pts[:, 1] > wy[1]))
             if np.any(bad):
                 p = pts[np.argmax(bad)]
                 raise SceneError(f'{self.name}: seam point ({p[0]:.4f}, {p[1]:.4f}) m lies '
-                                 f'outside the workspace x {WORKSPACE_X} y {WORKSPACE_Y}')
+                                 f'outside the workspace x {wx} y {wy} of the arm file')
 
     @property
     def has_seam(self) -> bool:
