@@ -25,5 +25,9 @@ setup(
             'camera_node = weld_perception.camera_node:main',
             'weld-seam = weld_perception.seam_cli:main',
         ],
+        'weld_node.parameters': [
+            'seam_detector = weld_perception.node_parameters:SEAM_DETECTOR',
+            'camera_node = weld_perception.node_parameters:CAMERA_NODE',
+        ],
     },
 )

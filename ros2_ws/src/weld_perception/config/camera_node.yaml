@@ -1,5 +1,7 @@
 # Parameters of the camera_node (weld_perception); load with
 #   --ros-args --params-file config/camera_node.yaml
+# The table in weld_perception/node_parameters.py is the source (`camera_node --help`: units,
+# ranges, meanings); test_node_parameters keeps this file equal to it.
 camera_node:
   ros__parameters:
     source: /dev/video0         # device index, /dev/videoN, video file or pipeline

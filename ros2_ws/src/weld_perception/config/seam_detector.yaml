@@ -1,5 +1,7 @@
 # Parameters of the seam_detector node (weld_perception); load with
 #   --ros-args --params-file config/seam_detector.yaml
+# The table in weld_perception/node_parameters.py is the source (`seam_detector --help`: units,
+# ranges, meanings); test_node_parameters keeps this file equal to it.
 seam_detector:
   ros__parameters:
     calibration_file: ''        # '' = config/camera_info.yaml + config/camera_extrinsics.yaml

@@ -16,22 +16,22 @@ default nor scaled to fit: frames are still published, but no /camera/camera_inf
 from __future__ import annotations
 
 import pathlib
+import sys
 import threading
 import time
 
 import cv2
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from weld_msgs.qos import CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, qos_for
+from weld_node.node_runner import declare_parameters, run_node
 
 from weld_perception.camera_model import (CameraModelError, fit_camera_to_image,
                                           load_camera_model)
 from weld_perception.image_conversion import fill_compressed_msg, fill_image_msg
+from weld_perception.node_parameters import CAMERA_NODE
 
 
 def camera_info_msg(model, frame_id: str) -> CameraInfo:
@@ -58,33 +58,11 @@ def open_source(source: str) -> cv2.VideoCapture:
 class CameraNode(Node):
     """Publishes frames of an OpenCV source with calibrated camera info."""
 
+    PARAMETERS = CAMERA_NODE
+
     def __init__(self, **kwargs):
         super().__init__('camera_node', **kwargs)
-        rng = FloatingPointRange
-        self.declare_parameter('source', '/dev/video0', ParameterDescriptor(
-            description='what OpenCV opens: device index, /dev/videoN, video file or '
-                        'pipeline', read_only=True))
-        self.declare_parameter('width', 1280, ParameterDescriptor(
-            description='published image width [px]', read_only=True,
-            integer_range=[IntegerRange(from_value=16, to_value=8192, step=1)]))
-        self.declare_parameter('height', 1024, ParameterDescriptor(
-            description='published image height [px]', read_only=True,
-            integer_range=[IntegerRange(from_value=16, to_value=8192, step=1)]))
-        self.declare_parameter('fps', 30.0, ParameterDescriptor(
-            description='frame rate asked of the source; files are paced at it [Hz]',
-            floating_point_range=[rng(from_value=0.1, to_value=1000.0, step=0.0)]))
-        self.declare_parameter('frame_id', 'camera_optical_frame', ParameterDescriptor(
-            description='frame_id of the images and camera info'))
-        self.declare_parameter('calibration_file', '', ParameterDescriptor(
-            description='camera_info YAML or calibration file; empty: the package config',
-            read_only=True))
-        self.declare_parameter('loop', True, ParameterDescriptor(
-            description='start a video file again at its end'))
-        self.declare_parameter('reopen_period', 1.0, ParameterDescriptor(
-            description='wait between attempts to reopen a lost source [s]',
-            floating_point_range=[rng(from_value=0.01, to_value=60.0, step=0.0)]))
-        self.declare_parameter('publish_compressed', False, ParameterDescriptor(
-            description='also publish JPEG frames on /camera/image_raw/compressed'))
+        declare_parameters(self, self.PARAMETERS)
         g = self.get_parameter
         self.source = str(g('source').value)
         self.size = (int(g('width').value), int(g('height').value))
@@ -227,17 +205,10 @@ class CameraNode(Node):
         return super().destroy_node()
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = CameraNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main(args: list[str] | None = None) -> int:
+    """The node; args: the command line with the program name first (None = sys.argv)."""
+    return run_node(CameraNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

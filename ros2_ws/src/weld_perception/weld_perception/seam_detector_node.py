@@ -16,20 +16,19 @@ camera_info_tolerance_px, every frame gets a SeamPath with found=false and the r
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Point32
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from weld_msgs.msg import SeamPath
 from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_IMAGE,
                            SEAM_PATH, qos_for)
+from weld_node.node_runner import declare_parameters, run_node
 
 from weld_perception.camera_model import (CameraModel, CameraModelError, camera_disagreement_px,
                                           config_dir, fit_camera_to_image, load_calibration,
@@ -37,72 +36,20 @@ from weld_perception.camera_model import (CameraModel, CameraModelError, camera_
 from weld_perception.errors import ImageConversionError
 from weld_perception.image_conversion import (compressed_to_array, fill_image_msg,
                                               image_to_array, to_bgr8, to_mono8)
+from weld_perception.node_parameters import DETECTOR_FIELDS, SEAM_DETECTOR
 from weld_perception.overlay import draw_overlay
 from weld_perception.seam_detector import DetectorConfig, SeamDetector, seam_in_base
 from weld_perception.temporal_filter import TemporalFilter
 
 
-def _float(description: str, lo: float, hi: float) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, floating_point_range=[
-        FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
-
-
-def _int(description: str, lo: int, hi: int) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, integer_range=[
-        IntegerRange(from_value=lo, to_value=hi, step=1)])
-
-
-PARAMETERS = {
-    'calibration_file': ('', ParameterDescriptor(
-        description='calibration file (camera_info YAML + extrinsics block); empty: the '
-                    "package's config/camera_info.yaml and config/camera_extrinsics.yaml",
-        read_only=True)),
-    'intrinsics_source': ('file', ParameterDescriptor(
-        description="'file': intrinsics from the calibration file; a /camera/camera_info is "
-                    'only checked against it (beyond camera_info_tolerance_px: no detection). '
-                    "'topic': intrinsics from /camera/camera_info (no detection until one "
-                    'arrives); the pose over base_link always comes from the file',
-        read_only=True)),
-    'camera_info_tolerance_px': (1.0, _float('largest disagreement of a /camera/camera_info '
-                                             'with the calibration file over the image '
-                                             '(where both put the same ray) [px]', 0.01,
-                                             100.0)),
-    'polarity': ('dark', ParameterDescriptor(
-        description="'dark': the gap is darker than the plates (black top-hat); 'bright': a "
-                    'bright bead or backlit gap (white top-hat)')),
-    'max_gap_px': (20.0, _float('widest gap expected [px]', 2.0, 200.0)),
-    'min_length_frac': (0.3, _float('shortest joint as a fraction of the image short side '
-                                    '[1]', 0.05, 1.0)),
-    'min_contrast': (0.25, _float('the gap must be darker than both plates by this fraction '
-                                  'of their grey level [1]', 0.02, 0.95)),
-    'coarse_contrast': (0.3, _float('line-strength threshold of the coarse search [1]',
-                                    0.02, 0.95)),
-    'station_step_px': (8.0, _float('spacing of the full-resolution profiles along the seam '
-                                     '[px]', 2.0, 64.0)),
-    'coarse_size': (640, _int('long side of the coarse search image [px]', 64, 4096)),
-    'redetect_period': (300, _int('frames between full searches while a known seam is tracked '
-                                 '(tracking re-measures only along it) [frames]; 1 = always '
-                                 'search', 1, 100000)),
-    'temporal_window': (9, _int('detections combined by the temporal filter [frames]', 1,
-                                100)),
-    'outlier_px': (4.0, _float('a detection this far (mean) from the filtered seam is a '
-                               'single-frame outlier [px]', 0.5, 500.0)),
-    'hold_frames': (5, _int('frames without a seam during which the filtered seam is kept '
-                            '[frames]', 0, 1000)),
-    'seam_image_scale': (0.5, _float('size of /weld/seam_image relative to the camera image '
-                                     '[1]', 0.05, 1.0)),
-    'diagnostics_period': (1.0, _float('period of /diagnostics [s]', 0.1, 60.0)),
-}
-
-
 class SeamDetectorNode(Node):
     """Finds the seam in the newest camera frame and publishes it in base_link."""
 
+    PARAMETERS = SEAM_DETECTOR
+
     def __init__(self, **kwargs):
         super().__init__('seam_detector', **kwargs)
-        for name, (default, descriptor) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = declare_parameters(self, self.PARAMETERS)
         self.params = p
         calib = p['calibration_file']
         self.camera_source = calib or str(config_dir() / 'camera_info.yaml')
@@ -122,10 +69,7 @@ class SeamDetectorNode(Node):
             self.get_logger().error(self.camera_error)
         self.camera = self.base_camera
         self._refusal = ''            # why the last frame was not processed
-        self.detector = SeamDetector(DetectorConfig(
-            polarity=p['polarity'], coarse_size=p['coarse_size'], max_gap_px=p['max_gap_px'],
-            min_length_frac=p['min_length_frac'], min_contrast=p['min_contrast'],
-            coarse_contrast=p['coarse_contrast'], station_step_px=p['station_step_px']))
+        self.detector = SeamDetector(DetectorConfig(**{n: p[n] for n in DETECTOR_FIELDS}))
         self.filter = TemporalFilter(window=p['temporal_window'], outlier_px=p['outlier_px'],
                                      hold_frames=p['hold_frames'],
                                      metres_per_px=self._px_to_base)
@@ -386,17 +330,10 @@ class SeamDetectorNode(Node):
         return super().destroy_node()
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = SeamDetectorNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main(args: list[str] | None = None) -> int:
+    """The node; args: the command line with the program name first (None = sys.argv)."""
+    return run_node(SeamDetectorNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())
