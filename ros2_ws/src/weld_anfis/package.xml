@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>weld_msgs</exec_depend>
+  <exec_depend>weld_node</exec_depend>
   <exec_depend>weld_geometry</exec_depend>
   <exec_depend>weld_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

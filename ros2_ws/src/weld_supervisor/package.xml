@@ -13,6 +13,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>weld_msgs</exec_depend>
+  <exec_depend>weld_node</exec_depend>
   <exec_depend>weld_geometry</exec_depend>
   <exec_depend>weld_kinematics</exec_depend>
   <exec_depend>weld_anfis</exec_depend>

@@ -29,11 +29,27 @@ def seam_message(points, stamp_sec=1234, found=True, reason=''):
     return msg
 
 
+def test_the_config_file_holds_the_table_defaults():
+    from weld_node.parameters import config_file_problems
+
+    from weld_anfis.node_parameters import ANFIS_IK
+    assert config_file_problems(ANFIS_IK, PARAMS) == []
+
+
+def test_refused_settings_exit_2_naming_the_parameter():
+    out = subprocess.run([sys.executable, str(NODE), '--ros-args', '-p', 'refine_steps:=50'],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert 'refine_steps = 50: out of range 0..20' in out.stderr
+
+
 def test_help_answers():
     out = subprocess.run([sys.executable, str(NODE), '--help'], capture_output=True, text=True,
                          timeout=60)
     assert out.returncode == 0
-    assert 'refine_steps' in out.stdout and '/weld/joint_path' in out.stdout
+    assert 'refine_steps [1]  integer, default 2, range 0..20' in out.stdout
+    assert 'point_spacing [m]  double, default 0.001' in out.stdout
+    assert '/weld/joint_path' in out.stdout
 
 
 @pytest.mark.e2e

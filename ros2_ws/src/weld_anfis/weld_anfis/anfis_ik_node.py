@@ -7,6 +7,9 @@ seam with any point outside the trained volume, the reach or the joint limits, o
 exceeds max_position_error, is refused: nothing is published, the reason (with coordinates) is
 logged once per kind of refusal and shown on /diagnostics.
 
+Topics: subscribes /weld/seam_path (weld_msgs/SeamPath); publishes /weld/joint_path
+(weld_msgs/JointPath), /diagnostics (diagnostic_msgs/DiagnosticArray).
+
     anfis_ik --ros-args --params-file config/anfis_ik.yaml -p refine_steps:=0
 """
 
@@ -16,16 +19,15 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectoryPoint
+from weld_node.node_runner import declare_parameters, run_node
 
 from weld_anfis.errors import AnfisError
 from weld_anfis.ik_model import AnfisIK, IKModel, Volume, default_model_file, solve_seam
+from weld_anfis.node_parameters import ANFIS_IK
 from weld_geometry.arm_model import load_arm
 from weld_geometry.errors import GeometryError
 from weld_msgs.msg import JointPath, SeamPath
@@ -38,27 +40,11 @@ BASE_FRAME = 'base_link'
 class AnfisIkNode(Node):
     """Converts SeamPath messages to JointPath messages; the work is in weld_anfis.ik_model."""
 
+    PARAMETERS = ANFIS_IK
+
     def __init__(self, **kwargs):
         super().__init__('anfis_ik', **kwargs)
-        self.declare_parameter('model_file', '', ParameterDescriptor(
-            description="ANFIS model file (JSON from weld-anfis-train); '' = the installed "
-                        'default share/weld_anfis/models/weld_arm_3dof.anfis.json',
-            read_only=True))
-        self.declare_parameter('arm_file', '', ParameterDescriptor(
-            description="arm description YAML; '' = weld_kinematics config/arm.yaml (or "
-                        '$WELD_ARM_FILE)', read_only=True))
-        self.declare_parameter('point_spacing', 0.001, ParameterDescriptor(
-            description='[m] arc length between solved seam points (the points between '
-                        'detections)',
-            floating_point_range=[FloatingPointRange(from_value=1e-4, to_value=0.1)]))
-        self.declare_parameter('refine_steps', 2, ParameterDescriptor(
-            description='[1] damped-least-squares Jacobian steps after the ANFIS; 0 = the '
-                        "paper's pure ANFIS",
-            integer_range=[IntegerRange(from_value=0, to_value=20, step=1)]))
-        self.declare_parameter('max_position_error', 1e-4, ParameterDescriptor(
-            description='[m] refuse a seam when any point has |FK(q) - target| above this',
-            floating_point_range=[FloatingPointRange(from_value=1e-12, to_value=0.01)]))
-
+        declare_parameters(self, self.PARAMETERS)
         model_file = self.get_parameter('model_file').value or str(default_model_file())
         arm_file = self.get_parameter('arm_file').value or None
         arm = load_arm(arm_file)
@@ -158,39 +144,9 @@ class AnfisIkNode(Node):
         self.diag_pub.publish(diag)
 
 
-HELP = __doc__ + '''
-Parameters (defaults in share/weld_anfis/config/anfis_ik.yaml):
-  model_file          ANFIS model file; '' = the installed default model
-  arm_file            arm description YAML; '' = weld_kinematics config/arm.yaml
-  point_spacing       [m] spacing of the solved seam points (default 0.001)
-  refine_steps        DLS steps after the ANFIS, 0 = pure ANFIS (default 2)
-  max_position_error  [m] refuse a seam whose worst point error is above it (default 1e-4)
-Topics: subscribes /weld/seam_path (weld_msgs/SeamPath); publishes /weld/joint_path
-(weld_msgs/JointPath), /diagnostics (diagnostic_msgs/DiagnosticArray).
-'''
-
-
 def main(args: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if args is None else args
-    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
-    if '-h' in own or '--help' in own:
-        print(HELP)
-        return 0
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AnfisIkNode()
-        rclpy.spin(node)
-    except (AnfisError, GeometryError) as exc:
-        print(f'anfis_ik: {exc}', file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """The node; args: the command line with the program name first (None = sys.argv)."""
+    return run_node(AnfisIkNode, args, fatal_errors=(AnfisError, GeometryError))
 
 
 if __name__ == '__main__':

@@ -34,6 +34,7 @@ from weld_msgs.cdr import header_stamp
 from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
 from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
                            TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)
+from weld_node import parent_watch
 
 from weld_driver import plan_executor as ex
 from weld_driver import torch
@@ -150,6 +151,11 @@ class DriverNode(Node):
         self.create_timer(1.0 / p('publish_rate_hz'), self._publish)
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(1.0, self._open_bus)
+        # Started by weld_stack.py: the loss of the supervisor is an e-stop (a fallback to the
+        # kernel's SIGTERM, which ends the node the same way: arc off first).
+        self._supervisor = parent_watch.expected_parent()
+        if self._supervisor is not None:
+            self.create_timer(parent_watch.WATCH_PERIOD, self._watch_supervisor)
         self._open_bus()
         self.get_logger().info(
             f'weld_driver: bus {p("port")} @ {p("baud_rate")} bit/s, servos '
@@ -260,6 +266,14 @@ class DriverNode(Node):
             if msg.data:
                 self.torch.fault('e-stop: /weld/estop is true')
             self.executor_core.set_estop(bool(msg.data))
+
+    def _watch_supervisor(self) -> None:
+        if not parent_watch.parent_gone(self._supervisor):
+            return
+        self.get_logger().error(f'the supervisor (pid {self._supervisor}) is gone: e-stop (arc '
+                                'off, motion held), then shutting down')
+        self._on_estop(Bool(data=True))
+        self.context.try_shutdown()
 
     def _on_start(self, request, response):
         if self.loop is None:

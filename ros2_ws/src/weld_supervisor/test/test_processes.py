@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pathlib
 import signal
 import sys
 
@@ -54,3 +55,35 @@ def test_a_child_that_dies_before_its_link_is_reported_without_waiting_out_the_t
     assert child.popen.returncode == 3
     assert '    boom' in child.tail()
     child.stop(timeout=1.0)
+
+
+# Starts a NodeProcess of a long sleeper and prints its pid; then this process is SIGKILLed.
+ORPHANING_PARENT = '''
+import pathlib, sys, time
+from weld_supervisor.processes import NodeProcess, NodeSpec
+spec = NodeSpec('sleeper', 'none', 'none', [])
+child = NodeProcess(spec, [sys.executable, '-c', 'import time; time.sleep(120)'],
+                    pathlib.Path(sys.argv[1]))
+print(child.pid, flush=True)
+time.sleep(120)
+'''
+
+
+def test_a_child_ends_when_its_parent_is_killed(tmp_path):
+    import os
+    import subprocess
+    import time
+    parent = subprocess.Popen([sys.executable, '-c', ORPHANING_PARENT, str(tmp_path)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        child_pid = int(parent.stdout.readline())
+        assert os.path.exists(f'/proc/{child_pid}')
+        parent.kill()
+        parent.wait(30.0)
+        deadline = time.monotonic() + 30.0
+        while os.path.exists(f'/proc/{child_pid}') and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not os.path.exists(f'/proc/{child_pid}') or \
+            'zombie' in pathlib.Path(f'/proc/{child_pid}/status').read_text().lower()
+    finally:
+        parent.kill()

@@ -12,6 +12,8 @@ import subprocess
 import sys
 import time
 
+from weld_node.parent_watch import PARENT_PID_ENV
+
 from weld_supervisor.errors import StackError
 
 
@@ -70,18 +72,34 @@ def node_command(spec: NodeSpec, user_params: pathlib.Path | None,
     return cmd
 
 
+def ending_with_this_process(cmd: list[str]) -> tuple[list[str], dict[str, str]]:
+    """cmd started so that it ends when this process dies, whatever kills it, and the
+    environment that names this process as its parent (weld_node.parent_watch).
+
+    The child runs through weld_supervisor.end_with_parent (PR_SET_PDEATHSIG: SIGTERM, then
+    exec, same pid). The kernel sends the signal when the *thread* that started the child
+    ends, so children are started from the main thread, which lives as long as the process.
+    """
+    pid = str(os.getpid())
+    wrapped = [sys.executable, '-m', 'weld_supervisor.end_with_parent', pid, *cmd]
+    return wrapped, dict(os.environ, **{PARENT_PID_ENV: pid})
+
+
 class NodeProcess:
-    """A started node process; its output goes to <log_dir>/<name>.log."""
+    """A started node process that ends with this one; its output goes to
+    <log_dir>/<name>.log."""
 
     def __init__(self, spec: NodeSpec, cmd: list[str], log_dir: pathlib.Path,
                  cwd: pathlib.Path | None = None):
         self.spec = spec
         self.log_path = log_dir / f'{spec.name}.log'
         self._log = open(self.log_path, 'wb')
+        wrapped, env = ending_with_this_process(cmd)
         # A session of its own: Ctrl-C reaches only the entry script, which stops the children
-        # in a safe order (driver first, so the arc goes off before anything else stops).
-        self.popen = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
-                                      start_new_session=True, cwd=cwd)
+        # in a safe order (driver first, so the arc goes off before anything else stops). A
+        # killed entry script cannot do that: then the kernel's SIGTERM ends every child.
+        self.popen = subprocess.Popen(wrapped, stdout=self._log, stderr=subprocess.STDOUT,
+                                      start_new_session=True, cwd=cwd, env=env)
 
     @property
     def pid(self) -> int:

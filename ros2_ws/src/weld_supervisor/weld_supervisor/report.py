@@ -17,7 +17,8 @@ import numpy as np
 
 from weld_geometry.arm_model import load_arm
 from weld_geometry.forward_kinematics import forward_position
-from weld_geometry.path_metrics import distance_to_polyline, quantization_floor_rms
+from weld_geometry.path_metrics import quantization_floor_rms
+from weld_geometry.polyline import distance_to_polyline
 from weld_msgs.msg import ExecutionState, SeamPath
 
 from weld_supervisor.errors import ReportError

@@ -121,10 +121,10 @@ class Supervisor:
             torch = r.torch[-1] if r.torch else None
             seam_msgs = r.seam_msgs
         if seam is not None:
-            from weld_geometry.path_metrics import path_length
+            from weld_geometry.polyline import arc_length
             import numpy as np
             pts = np.array([[p.x, p.y, p.z] for p in seam.points])
-            seam_txt = (f'seam {path_length(pts) * 1e3:.1f} mm '
+            seam_txt = (f'seam {arc_length(pts) * 1e3:.1f} mm '
                         f'(conf {seam.confidence:.2f}, {seam.frames_used} frames)')
         else:
             seam_txt = f'seam not found ({seam_msgs} frames)' if seam_msgs else 'seam: waiting'
