@@ -97,6 +97,7 @@ class ControlLoop:
         # spinning real-time thread starves the process that should answer (tried: worse)
         self.realtime = False
         self.priority = 'normal'
+        self.raise_priority = True     # False: the caller has set the process's priority
 
     # --- requests from other threads ----------------------------------------------------------
     def estop(self, active: bool) -> None:
@@ -155,7 +156,8 @@ class ControlLoop:
         self._thread.start()
 
     def _run(self) -> None:
-        self.priority = raise_thread_priority(self.realtime, self.nice)
+        if self.raise_priority:
+            self.priority = raise_thread_priority(self.realtime, self.nice)
         next_t = self.clock()
         last_error = ''
         while not self._stop.is_set():
@@ -204,11 +206,17 @@ class ControlLoop:
             if not reading.ok and reading.failed_ids:
                 self.log('error', f'bus diagnosis: {self.bus.diagnose()}')
         self._last_fault = cmd.fault
-        if cmd.torque is True and not self.torque_on:
+        if cmd.torque is True:
+            # every plan start, also with torque on already: a servo may have been reset (torque
+            # off) or its Bus Watchdog may have tripped while idle; set_torque checks both
             res = self.bus.set_torque(True)
             self.torque_on = res.ok
             if not res.ok:
                 self.executor.abort(f'torque on failed: {res.reason}')
+            elif self.bus.tripped_ids:
+                self.log('warn', f'Bus Watchdog had tripped on servo '
+                                 f'{", ".join(map(str, self.bus.tripped_ids))} while idle; '
+                                 'cleared before the plan')
         elif cmd.torque is False and self.torque_on:
             self.bus.set_torque(False)
             self.torque_on = False

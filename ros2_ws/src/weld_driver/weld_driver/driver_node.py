@@ -1,8 +1,10 @@
 """The weld_driver node: Dynamixel arm + MIG torch, executing /weld/trajectory safely.
 
-Converts messages and declares parameters; the work is in servo_bus, torch, executor and
-control_loop. The bus loop runs in its own thread (control_loop.ControlLoop); callbacks here
-only latch requests and publish snapshots, so the ROS executor is never blocked.
+Converts messages and declares parameters; the work is in servo_bus, torch, plan_executor and
+control_loop, which run in a process of their own (bus_process: no interpreter lock shared with
+this node's rclpy executor). Callbacks here only pass requests over a pipe (the plan once, as
+numpy arrays) and publish the state that process streams back at publish_rate_hz. The bus
+process treats the loss of this node as an e-stop (arc off, then hold).
 
 Subscribes /weld/trajectory (weld_msgs/WeldTrajectory), /weld/estop (std_msgs/Bool, latched).
 Service /weld/start (std_srvs/Trigger). Publishes /joint_states, /weld/tcp_pose,
@@ -11,9 +13,9 @@ Service /weld/start (std_srvs/Trigger). Publishes /joint_states, /weld/tcp_pose,
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
-import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -38,9 +40,8 @@ from weld_node import parent_watch
 
 from weld_driver import plan_executor as ex
 from weld_driver import torch
-from weld_driver.control_loop import ControlLoop
+from weld_driver.bus_process import BusClient, BusConfig, BusState
 from weld_driver.errors import DriverError, PlanError
-from weld_driver.servo_bus import ServoBus, joint_servos
 
 EXEC_STATES = {ex.IDLE: ExecutionState.STATE_IDLE,
                ex.WAITING_START: ExecutionState.STATE_WAITING_START,
@@ -118,17 +119,25 @@ class DriverNode(Node):
         self._declare_parameters()
         p = self.param
         self.arm = load_arm(p('arm_file') or None)
-        self.torch = torch.Torch(torch.make_backend(p('torch_backend'), p('torch_port')),
-                              p('preflow_time'), p('postflow_time'))
-        self.executor_core = ex.Executor(self.arm, ex.ExecutorParams(
-            following_error_limit=p('following_error_limit'),
-            watchdog_timeout=p('watchdog_timeout'), preflow_time=p('preflow_time'),
-            start_tolerance=p('start_tolerance'), auto_start=p('auto_start'),
-            hold_on_fault=p('hold_on_fault')), torch_ready=self._torch_ready)
-        self.bus = ServoBus(joint_servos(self.arm), p('port'), p('baud_rate'),
-                            p('servo_model'), p('latency_timer_ms'), p('bus_retries'))
-        self.loop: ControlLoop | None = None
+        if p('torch_backend') not in ('relay', 'sim'):
+            raise DriverError(f"torch_backend {p('torch_backend')!r}: expected 'relay' or 'sim'")
+        if p('torch_backend') == 'relay' and not p('torch_port'):
+            raise DriverError("torch_backend 'relay' needs torch_port (e.g. /dev/ttyUSB1)")
+        self.bus_config = BusConfig(
+            arm_file=p('arm_file'), port=p('port'), baud_rate=p('baud_rate'),
+            servo_model=p('servo_model'), latency_timer_ms=p('latency_timer_ms'),
+            bus_retries=p('bus_retries'), torch_backend=p('torch_backend'),
+            torch_port=p('torch_port'), control_rate_hz=p('control_rate_hz'),
+            publish_rate_hz=p('publish_rate_hz'), postflow_time=p('postflow_time'),
+            executor=ex.ExecutorParams(
+                following_error_limit=p('following_error_limit'),
+                watchdog_timeout=p('watchdog_timeout'), preflow_time=p('preflow_time'),
+                start_tolerance=p('start_tolerance'), auto_start=p('auto_start'),
+                hold_on_fault=p('hold_on_fault')),
+            torque_off_on_shutdown=p('torque_off_on_shutdown'))
+        self.bus = BusClient(self.bus_config, log=self._log, on_reply=self._on_plan_reply)
         self._bus_error = ''
+        self._bus_gone = ''
         self._last_torch = None
         self._last_ignored_stamp = None
         self._last_exec = None
@@ -150,16 +159,16 @@ class DriverNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / p('publish_rate_hz'), self._publish)
         self.create_timer(1.0, self._publish_diagnostics)
-        self.create_timer(1.0, self._open_bus)
         # Started by weld_stack.py: the loss of the supervisor is an e-stop (a fallback to the
         # kernel's SIGTERM, which ends the node the same way: arc off first).
         self._supervisor = parent_watch.expected_parent()
         if self._supervisor is not None:
             self.create_timer(parent_watch.WATCH_PERIOD, self._watch_supervisor)
-        self._open_bus()
         self.get_logger().info(
             f'weld_driver: bus {p("port")} @ {p("baud_rate")} bit/s, servos '
-            f'{self.bus.ids}, torch {self.torch.backend.name}, {p("control_rate_hz"):.0f} Hz, '
+            f'{[j.servo_id for j in self.arm.joints]}, torch {p("torch_backend")}'
+            f'{":" + p("torch_port") if p("torch_port") else ""}, '
+            f'{p("control_rate_hz"):.0f} Hz in bus process pid {self.bus.process.pid}, '
             f'auto_start {p("auto_start")}; torque and arc off until commanded')
 
     # --- parameters ---------------------------------------------------------------------------
@@ -179,44 +188,15 @@ class DriverNode(Node):
         return self.get_parameter(name).value
 
     def _on_set_parameters(self, params) -> SetParametersResult:
-        core = self.executor_core.params
-        for prm in params:
-            if prm.name == 'following_error_limit':
-                core.following_error_limit = float(prm.value)
-            elif prm.name == 'preflow_time':
-                self.torch.preflow_time = core.preflow_time = float(prm.value)
-            elif prm.name == 'postflow_time':
-                self.torch.postflow_time = float(prm.value)
-            elif prm.name == 'start_tolerance':
-                core.start_tolerance = float(prm.value)
-            elif prm.name == 'auto_start':
-                core.auto_start = bool(prm.value)
-            elif prm.name == 'hold_on_fault':
-                core.hold_on_fault = bool(prm.value)
+        # the writable ones belong to the executor and the torch, in the bus process
+        values = {prm.name: prm.value for prm in params if prm.name in (
+            'following_error_limit', 'preflow_time', 'postflow_time', 'start_tolerance',
+            'auto_start', 'hold_on_fault')}
+        if values and not self.bus.send('params', values):
+            return SetParametersResult(successful=False, reason='the bus process is gone')
         return SetParametersResult(successful=True)
 
-    # --- bus ----------------------------------------------------------------------------------
-    def _open_bus(self) -> None:
-        if self.loop is not None:
-            return
-        res = self.bus.open()
-        if res.ok:
-            res = self.bus.configure(self.arm.max_velocities * 1.25,
-                                     self.arm.max_accelerations * 4.0,
-                                     bus_watchdog_s=self.param('watchdog_timeout'))
-        if not res.ok:
-            if res.reason != self._bus_error:
-                self.get_logger().error(f'servo bus not ready: {res.reason}; retrying every 1 s')
-            self._bus_error = res.reason
-            self.bus.close()
-            return
-        self._bus_error = ''
-        self.loop = ControlLoop(self.bus, self.torch, self.executor_core,
-                                self.param('control_rate_hz'), log=self._log)
-        self.loop.start()
-        self.get_logger().info(f'servo bus ready: {len(self.bus.ids)} x {self.bus.model} '
-                               f'on {self.bus.port_name}, torque off')
-
+    # --- bus process --------------------------------------------------------------------------
     def _log(self, level: str, text: str) -> None:
         # one call site per severity: rclpy's logger refuses a severity change at a call site
         if level == 'error':
@@ -226,13 +206,18 @@ class DriverNode(Node):
         else:
             self.get_logger().info(text)
 
-    def _torch_ready(self) -> str:
-        snap = self.torch.snapshot()
-        return snap.fault or ('torch in FAULT' if snap.state == torch.FAULT else '')
+    def _on_plan_reply(self, msg: tuple) -> None:
+        # ('plan', stamp, accepted, text), from the bus client's reader thread
+        _, stamp, accepted, text = msg
+        if accepted:
+            self.get_logger().info(f'trajectory stamped {stamp}: {text}')
+        else:
+            self.get_logger().warning(f'trajectory stamped {stamp} {text}')
 
     # --- callbacks ----------------------------------------------------------------------------
     def _on_trajectory(self, data: bytes) -> None:
-        if self.executor_core.state == ex.EXECUTING:
+        state = self.bus.state
+        if state is not None and state.executing:
             stamp = header_stamp(data)
             if stamp != self._last_ignored_stamp:
                 self._last_ignored_stamp = stamp
@@ -251,21 +236,19 @@ class DriverNode(Node):
             self.get_logger().error(f'trajectory stamped {_stamp_tuple(msg.header.stamp)} '
                                     f'rejected: {exc}')
             return
-        accepted, text = self.executor_core.offer_plan(plan)
-        if accepted:
-            self.torch.set_points(plan.wire_feed_speed, plan.voltage)
+        # the bus process decides (executing, e-stop, already run, validation) and answers
+        if self.bus.send('plan', plan):
             self.get_logger().info(f'trajectory stamped {plan.stamp} ({len(plan.times)} points, '
-                                   f'{plan.duration:.2f} s): {text}')
+                                   f'{plan.duration:.2f} s) handed to the bus process')
         else:
-            self.get_logger().warning(f'trajectory stamped {plan.stamp} {text}')
+            self.get_logger().error(f'trajectory stamped {plan.stamp} rejected: the bus '
+                                    'process is gone')
 
     def _on_estop(self, msg: Bool) -> None:
-        if self.loop is not None:
-            self.loop.estop(bool(msg.data))
-        else:
-            if msg.data:
-                self.torch.fault('e-stop: /weld/estop is true')
-            self.executor_core.set_estop(bool(msg.data))
+        # the bus process opens the trigger relay as soon as its pipe thread reads this
+        if not self.bus.send('estop', bool(msg.data)) and msg.data:
+            self.get_logger().error('e-stop: the bus process is gone (its relays are open '
+                                    'unless it was killed)')
 
     def _watch_supervisor(self) -> None:
         if not parent_watch.parent_gone(self._supervisor):
@@ -276,40 +259,58 @@ class DriverNode(Node):
         self.context.try_shutdown()
 
     def _on_start(self, request, response):
-        if self.loop is None:
-            response.success, response.message = False, f'servo bus not ready: {self._bus_error}'
-            return response
-        response.success, response.message = self.executor_core.request_start()
+        # a pipe round trip to the bus process (sub-millisecond when it is alive)
+        response.success, response.message = self.bus.request_start()
         self.get_logger().info(f'/weld/start: {response.message}')
         return response
 
     # --- publishing ---------------------------------------------------------------------------
+    def _bus_state(self) -> BusState | None:
+        """The latest state of the bus process; once it has died, that state saying so."""
+        state = self.bus.state
+        if self.bus.alive() or (state is None and not self.bus.fatal):
+            return state
+        if not self._bus_gone:
+            self._bus_gone = (f'bus process ended (exit code {self.bus.process.exitcode})'
+                              + (f': {self.bus.fatal}' if self.bus.fatal else ''))
+            self.get_logger().error(f'{self._bus_gone}; the servos keep their last goal, the '
+                                    'relays are open unless it was killed')
+        backend = state.torch_state.backend if state is not None else self.param('torch_backend')
+        dead = torch.TorchSnapshot(torch.FAULT, False, False, 0.0, 0.0, backend, self._bus_gone,
+                                   0.0, 0.0)
+        if state is None:
+            return BusState(0.0, False, self._bus_gone, False, self._bus_gone, None, None, dead,
+                            ex.ABORTED, self._bus_gone, 0.0, 0.0, 0.0, (0, 0), False, False,
+                            0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, False, '', 0)
+        return dataclasses.replace(state, bus_ready=False, bus_error=self._bus_gone,
+                                   reading_ok=False, reading_reason=self._bus_gone,
+                                   positions=None, velocities=None, torch_state=dead,
+                                   state=ex.ABORTED, reason=self._bus_gone, executing=False)
+
     def _publish(self) -> None:
-        if self.loop is not None:
-            self.loop.supervise()
+        self.bus.send('heartbeat')
         stamp = self.get_clock().now().to_msg()
-        snap = self.loop.snapshot() if self.loop is not None else None
-        reading = snap.reading if snap is not None else None
-        if reading is not None and np.all(np.isfinite(reading.positions)):
+        state = self._bus_state()
+        if state is not None and state.positions is not None:
             js = JointState()
             js.header.stamp = stamp
             js.name = self.arm.joint_names
-            js.position = [float(v) for v in reading.positions]
-            js.velocity = [float(v) for v in reading.velocities]
+            js.position = [float(v) for v in state.positions]
+            js.velocity = [float(v) for v in state.velocities]
             self.pub_joints.publish(js)
             pose = PoseStamped()
             pose.header.stamp, pose.header.frame_id = stamp, 'base_link'
-            t = forward_transform(self.arm, reading.positions)
+            t = forward_transform(self.arm, state.positions)
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(
                 float, t[:3, 3])
             (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
              pose.pose.orientation.w) = map(float, matrix_to_quaternion(t[:3, :3]))
             self.pub_tcp.publish(pose)
-        self._publish_torch(stamp)
-        self._publish_execution(stamp, snap)
+        if state is not None:
+            self._publish_torch(stamp, state.torch_state)
+        self._publish_execution(stamp, state)
 
-    def _publish_torch(self, stamp) -> None:
-        s = self.torch.snapshot()
+    def _publish_torch(self, stamp, s: torch.TorchSnapshot) -> None:
         key = (s.state, s.arc_on, s.gas_on, s.fault, s.wire_feed_speed, s.voltage)
         if key == self._last_torch:
             return
@@ -322,13 +323,11 @@ class DriverNode(Node):
         msg.backend, msg.fault = s.backend, s.fault
         self.pub_torch.publish(msg)
 
-    def _publish_execution(self, stamp, snap) -> None:
-        core = self.executor_core
-        cmd = snap.command if snap is not None else None
-        state = cmd.state if cmd is not None else core.state
-        reason = cmd.reason if cmd is not None else (core.reason or self._bus_error)
-        if self.loop is None and self._bus_error:
-            reason = f'servo bus not ready: {self._bus_error}'
+    def _publish_execution(self, stamp, snap: BusState | None) -> None:
+        state = snap.state if snap is not None else ex.IDLE
+        reason = snap.reason if snap is not None else 'starting the bus process'
+        if snap is not None and not snap.bus_ready and snap.bus_error:
+            reason = f'servo bus not ready: {snap.bus_error}'
         key = (state, reason)
         now = self.get_clock().now().nanoseconds * 1e-9
         if key == self._last_exec and not (state == ex.EXECUTING
@@ -339,30 +338,38 @@ class DriverNode(Node):
         msg.header.stamp = stamp
         msg.state = EXEC_STATES[state]
         msg.reason = reason
-        if cmd is not None:
-            msg.progress = float(cmd.progress)
-            msg.time_from_start = float(cmd.time_from_start)
-            msg.following_error = float(cmd.following_error)
+        if snap is not None:
+            msg.progress = float(snap.progress)
+            msg.time_from_start = float(snap.time_from_start)
+            msg.following_error = float(snap.following_error)
         plan_stamp = snap.plan_stamp if snap is not None else (0, 0)
         msg.plan_stamp = TimeMsg(sec=plan_stamp[0], nanosec=plan_stamp[1])
         self.pub_exec.publish(msg)
 
     def _publish_diagnostics(self) -> None:
-        snap = self.loop.snapshot() if self.loop is not None else None
+        snap = self._bus_state()
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        bus = DiagnosticStatus(name='weld_driver: servo bus', hardware_id=self.bus.port_name)
-        if snap is None:
-            bus.level, bus.message = DiagnosticStatus.ERROR, f'not ready: {self._bus_error}'
+        bus = DiagnosticStatus(name='weld_driver: servo bus', hardware_id=self.param('port'))
+        if snap is None or not snap.bus_ready:
+            bus.level = DiagnosticStatus.ERROR
+            bus.message = f'not ready: {snap.bus_error if snap else "starting the bus process"}'
         else:
-            ok = snap.reading is not None and snap.reading.ok
-            bus.level = DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR
-            bus.message = 'ok' if ok else (snap.reading.reason if snap.reading else 'no read')
+            bus.level = DiagnosticStatus.OK if snap.reading_ok else DiagnosticStatus.ERROR
+            bus.message = 'ok' if snap.reading_ok else snap.reading_reason
+        if snap is not None:
             bus.values = [KeyValue(key=k, value=v) for k, v in (
                 ('loop_hz', f'{snap.loop_hz:.1f}'), ('jitter_p99_ms', f'{snap.jitter_p99_ms:.2f}'),
                 ('crc_failures', str(snap.crc_failures)), ('timeouts', str(snap.timeouts)),
-                ('torque_on', str(snap.torque_on)))]
-        t = self.torch.snapshot()
+                ('retries', str(snap.retried)), ('watchdog_clears', str(snap.watchdog_clears)),
+                ('status_return_level_fixes', str(snap.status_level_fixes)),
+                ('idle_stalls', str(snap.idle_stalls)), ('torque_on', str(snap.torque_on)),
+                ('bus_process_pid', str(snap.pid)), ('bus_process_priority', snap.priority))]
+        t = snap.torch_state if snap is not None else None
+        if t is None:
+            arr.status = [bus]
+            self.pub_diag.publish(arr)
+            return
         torch_status = DiagnosticStatus(name='weld_driver: torch', hardware_id=t.backend,
                                  level=DiagnosticStatus.ERROR if t.state == torch.FAULT
                                  else DiagnosticStatus.OK,
@@ -371,12 +378,9 @@ class DriverNode(Node):
         self.pub_diag.publish(arr)
 
     def shutdown(self) -> None:
-        """Arc off first, then stop the loop, then torque (torque_off_on_shutdown)."""
-        self.torch.off()
-        if self.loop is not None:
-            self.loop.stop(torque_off=self.param('torque_off_on_shutdown'))
-        self.torch.close()
-        self.bus.close()
+        """Arc off first, then stop the loop, then torque (torque_off_on_shutdown): all in the
+        bus process, in that order; it is ended by signal if it does not stop in time."""
+        self.bus.stop(torque_off=self.param('torque_off_on_shutdown'))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -389,9 +393,6 @@ def main(argv: list[str] | None = None) -> int:
             print(f'  {name} (default {default!r}{", read-only" if read_only else ""}'
                   f'{extra}): {text}')
         return 0
-    # The bus thread polls the serial port between GIL hand-overs; Python's default 5 ms switch
-    # interval would let the ROS executor thread hold it long enough to look like a bus timeout.
-    sys.setswitchinterval(0.0005)
     rclpy.init(args=argv)
     node = None
     try:

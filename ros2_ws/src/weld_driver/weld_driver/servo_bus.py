@@ -2,15 +2,16 @@
 
 Radians at the interface, ticks inside:
 ``ticks = zero_offset_ticks + direction * q / rad_per_tick``
-with the per-joint values of the arm file (weld_geometry.arm_model.JointSpec, which owns it). Every exchange is
-dynamixel_sdk Protocol 2.0 (PortHandler, PacketHandler(2.0), GroupSyncWrite, GroupSyncRead).
-Communication problems are returned as values (BusResult, BusReading), never raised, so the
-control loop can turn the arc off first and decide afterwards.
+with the per-joint values of the arm file (weld_geometry.arm_model.JointSpec, which owns it).
+Every exchange is dynamixel_sdk Protocol 2.0 (PortHandler, PacketHandler(2.0), GroupSyncWrite,
+GroupSyncRead). Communication problems are returned as values (BusResult, BusReading), never
+raised, so the control loop can turn the arc off first and decide afterwards.
 
 Every instruction that waits for a status packet (PING, READ, WRITE, REBOOT, SYNC_READ) is
-retried up to ``retries`` times when the reply is missing, corrupt or short (a late reply from
-an earlier exchange is flushed by the SDK's txPacket() before the next one); SYNC_WRITE has no
-reply and is sent once. The retries used are counted for diagnostics.
+retried up to ``retries`` times when the reply is missing or corrupt; a status packet is taken
+as the answer only when its id and its length match (a late reply to an earlier exchange is
+skipped, never read as this one's). SYNC_WRITE has no reply and is sent once. The retries used
+are counted for diagnostics.
 
 Before every plan (set_torque(True)): Status Return Level (68) is made 2 (reply to every
 instruction; a servo left at 0 or 1 is set back with an instruction that expects no reply and
@@ -33,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import select
 import time
 
 import dynamixel_sdk as sdk
@@ -97,6 +99,22 @@ class LatencyPortHandler(sdk.PortHandler):
         """[s] how long the SDK waits for a status packet of packet_length bytes."""
         return (self.tx_time_per_byte * packet_length + self.latency_timer_ms * 2.0
                 + 2.0) / 1000.0
+
+    def readPort(self, length):  # noqa: N802 (SDK name)
+        """What has arrived, waiting in select() (not spinning) until bytes come, at most to
+        the packet timeout: the SDK's rxPacket polls this in a loop, and a real-time thread
+        that spins in it would starve the rest of the host (and the software bus)."""
+        data = self.ser.read(length)
+        if data or not self.is_open_for_wait():
+            return data
+        remaining = (self.packet_start_time + self.packet_timeout - self.getCurrentTime())
+        if remaining > 0:
+            select.select([self.ser.fileno()], [], [], min(remaining, 50.0) / 1000.0)
+            data = self.ser.read(length)
+        return data
+
+    def is_open_for_wait(self) -> bool:
+        return self.ser is not None and self.ser.is_open and self.packet_timeout > 0
 
     def setPacketTimeout(self, packet_length):  # noqa: N802 (SDK name)
         self.packet_start_time = self.getCurrentTime()
