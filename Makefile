@@ -6,6 +6,8 @@
 # make test    run the whole test suite (PYTEST_ARGS="-k ..." to select)
 # make bench   run every bench/ program (NAME=perception to run bench/perception.py only)
 # make bags    regenerate bags/ bit for bit
+# make hardset render the seeded hard set (photo-like seams, negatives, truth) into out/hardset
+#              (HARDSET_DIR=...), with sha256.txt; regenerates bit for bit
 # make clean   remove .venv and the colcon build, install and log folders
 
 SHELL := /bin/bash
@@ -20,7 +22,7 @@ WS_SOURCES := $(shell find $(WS)/src -type f \( -name '*.py' -o -name '*.msg' -o
                 -o -path '*/resource/*' \) -not -path '*/__pycache__/*' -not -path '*/test/*' 2>/dev/null)
 RUN := ./tools/env.sh
 
-.PHONY: setup run test bench bags clean
+.PHONY: setup run test bench bags hardset clean
 
 setup: $(BUILD_STAMP)
 
@@ -56,6 +58,10 @@ bench: setup $(BENCH_STAMP)
 
 bags: setup
 	$(RUN) python -m weld_sim.make_bags --out bags
+
+HARDSET_DIR ?= out/hardset
+hardset: setup
+	$(RUN) python -m weld_sim.hard_scenes --out $(HARDSET_DIR)
 
 clean:
 	rm -rf $(VENV) $(WS)/build $(WS)/install $(WS)/log
