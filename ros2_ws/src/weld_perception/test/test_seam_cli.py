@@ -65,6 +65,33 @@ def test_negative_and_unreadable_images(tmp_path, capsys):
     assert code == 1
 
 
+@pytest.mark.parametrize('ext', ['.jpg', '.png'])
+def test_truncated_or_corrupt_file_is_an_error_not_half_a_seam(tmp_path, capsys, ext):
+    ok, data = cv2.imencode(ext, plates_image())
+    data = data.tobytes()
+    whole, cut, garbage = tmp_path / f'whole{ext}', tmp_path / f'cut{ext}', tmp_path / 'x.jpg'
+    whole.write_bytes(data)
+    cut.write_bytes(data[:len(data) // 2])
+    garbage.write_bytes(data[:2] + bytes(range(256)) * 4)
+    # OpenCV itself decodes the half JPEG (grey rows): the CLI must notice
+    code, out, _ = run(capsys, 'detect', str(whole), str(cut), str(garbage), '--json')
+    records = [json.loads(line) for line in out.strip().splitlines()]
+    assert records[0]['found'] and 'error' not in records[0]
+    for record, path in zip(records[1:], (cut, garbage)):
+        assert not record['found'] and str(path) in record['error']
+        assert 'endpoints_px' not in record
+    assert 'truncated' in records[1]['error']
+    assert code == 1
+    code, out, _ = run(capsys, 'detect', str(cut))
+    assert code == 1 and 'error' in out and str(cut) in out
+
+
+def test_detect_help_states_the_error_rule(capsys):
+    with pytest.raises(SystemExit):
+        main(['detect', '--help'])
+    assert 'truncated' in capsys.readouterr().out
+
+
 def test_jpeg_exif_orientation_is_honoured(tmp_path, capsys):
     ok, jpeg = cv2.imencode('.jpg', plates_image(), [cv2.IMWRITE_JPEG_QUALITY, 95])
     path = tmp_path / 'phone.jpg'

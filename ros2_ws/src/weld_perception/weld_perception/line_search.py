@@ -196,7 +196,6 @@ class LineSearch:
         sampled = cv2.remap(self.logi, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_REFLECT)
         prof = sampled.reshape(len(along), len(stations), len(offs)).mean(axis=0)
-        prof = cv2.GaussianBlur(prof, (3, 1), 0)
         rows = np.arange(len(stations))
         near = np.abs(offs) <= search
         m = np.argmin(np.where(near[None, :], prof, np.inf), axis=1)
@@ -390,4 +389,42 @@ def find_seam(image: np.ndarray, cfg) -> SeamResult:
         edges_px=(poly - n * gap / 2, poly + n * gap / 2), detector=NAME,
         reason=f'dark line confirmed by {best.frac:.0%} of the profiles along it; joint type '
                'not determined')
+    return rescaled(result, factor)
+
+
+def track_seam(image: np.ndarray, prior: SeamResult, cfg) -> SeamResult:
+    """Re-verify a seam the line search found, along itself only (a still scene).
+
+    Profiles along the prior segment at the scale nearest its dip width; when at least
+    ``min_track_frac`` of them confirm it, the line is refitted on their dips and the prior's
+    extent kept (the ends of a still joint do not move). Otherwise found is False, and the
+    caller searches again.
+    """
+    gray, factor = work_gray(image, cfg.line_work_size)
+    prior_w = rescaled(prior, 1.0 / factor)
+    search = LineSearch(gray, cfg)
+    p0, p1 = (np.asarray(p, float) for p in prior_w.polyline_px[[0, -1]])
+    sigma = min(cfg.line_sigmas, key=lambda s: abs(s - prior_w.gap_px / 3.0))
+    stations, centres, depth, side_diff, width, _, flanks = search.profiles(p0, p1, sigma)
+    ok = search.confirms(depth, side_diff, flanks)
+    if len(ok) < 3 or ok.mean() < cfg.min_track_frac:
+        return no_seam(f'seam no longer confirmed ({ok.mean() if len(ok) else 0:.0%} of the '
+                       'profiles along it)', NAME)
+    good = np.nonzero(ok)[0]
+    vx, vy, x0, y0 = cv2.fitLine(centres[good].astype(np.float32), cv2.DIST_HUBER, 0, 0.01,
+                                 0.01).ravel()
+    d, origin = np.array([vx, vy], float), np.array([x0, y0], float)
+    ends = origin + ((np.array([p0, p1]) - origin) @ d)[:, None] * d
+    resid = (centres[good] - origin) @ np.array([-d[1], d[0]])
+    cand = _Candidate(p0=ends[0], p1=ends[1], centres=centres[good], frac=float(ok.mean()),
+                      depth=float(np.median(depth[good])), width=float(np.median(width[good])),
+                      rms=float(np.sqrt(np.mean(resid ** 2))),
+                      flank=float(np.median(flanks[good])), sigma=sigma)
+    min_len = cfg.min_length_frac * search.short
+    poly = order_start_to_end(ends)
+    n = np.array([-(poly[1] - poly[0])[1], (poly[1] - poly[0])[0]]) / max(cand.length, 1e-9)
+    result = dataclasses.replace(
+        prior_w, polyline_px=poly, gap_px=cand.width, orientation=classify_orientation(poly),
+        confidence=min(prior.confidence, confidence_of(cand, None, min_len)),
+        edges_px=(poly - n * cand.width / 2, poly + n * cand.width / 2))
     return rescaled(result, factor)

@@ -262,12 +262,16 @@ class SeamDetector:
 
         Profiles are taken only along the prior seam, at full resolution, with a narrow search
         window. When fewer than ``min_track_frac`` of them still show the gap (the plates were
-        moved, a hand covers them, the light changed) this falls back to ``detect``.
+        moved, a hand covers them, the light changed) this falls back to ``detect``. A seam
+        the line search found is re-verified along itself by ``line_search.track_seam``.
         """
         image = np.asarray(image)
         if not prior.found or len(prior.polyline_px) < 2 or image.ndim not in (2, 3) or \
                 image.dtype != np.uint8 or min(image.shape[:2]) < 32:
             return self.detect(image)
+        if prior.detector == line_search.NAME:
+            tracked = line_search.track_seam(image, prior, self.config)
+            return tracked if tracked.found else self.detect(image)
         work, factor = work_image(image, self.config.work_max_side)
         if factor == 1:
             return self._track_native(image, prior)
@@ -277,7 +281,7 @@ class SeamDetector:
     def _track_native(self, image: np.ndarray, prior: SeamResult) -> SeamResult:
         cfg = self.config
         stations, normals = stations_along(np.asarray(prior.polyline_px, float),
-                                      cfg.station_step_px)
+                                           cfg.station_step_px)
         if len(stations) < 3:
             return self._detect_native(image)
         measure = ProfileMeasure(image, cfg, search=cfg.track_search_px)
