@@ -30,6 +30,13 @@ class SeamError:
     coverage: float       # [0..1] share of the true seam the detection spans
 
 
+def _nearest_on_polyline(points: np.ndarray, poly: np.ndarray):
+    """Distance of each point to a polyline and the arc-length fraction [0..1] of its foot
+    (kept for the detector tests that import it)."""
+    proj = project_to_polyline(np.asarray(points, float), np.asarray(poly, float))
+    return proj.distance, proj.fraction
+
+
 def seam_error(polyline_px: np.ndarray, truth_base: np.ndarray, camera,
                step_px: float = 2.0) -> SeamError:
     """Errors [m] of a detected polyline (N, 2) [px] against the true seam (M, 3) [m]."""
