@@ -58,3 +58,17 @@ def test_a_good_calibration_file_in_params_passes(tmp_path):
     params = tmp_path / 'p.yaml'
     params.write_text(f"/**:\n  ros__parameters:\n    calibration_file: '{calibration}'\n")
     preflight(StackOptions(bag=bag, params=params))
+
+
+def test_a_calibration_on_another_plate_plane_is_refused_naming_both(tmp_path):
+    import dataclasses
+    from weld_perception.camera_model import load_camera_model, save_calibration
+    bag = tmp_path / 'a.mcap'
+    bag.write_bytes(b'')
+    camera = dataclasses.replace(load_camera_model(), plate_surface_z=0.002)
+    calibration = save_calibration(camera, tmp_path / 'calibration.yaml')
+    params = tmp_path / 'p.yaml'
+    params.write_text(f"/**:\n  ros__parameters:\n    calibration_file: '{calibration}'\n")
+    with pytest.raises(StackError, match=r'plate_surface_z = 0\.002 m does not match the arm '
+                       r'file .*arm\.yaml \(0\.0 m\), which owns it'):
+        preflight(StackOptions(bag=bag, params=params))

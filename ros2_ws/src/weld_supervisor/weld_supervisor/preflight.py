@@ -27,9 +27,11 @@ def preflight(options: StackOptions, bundled_bags: pathlib.Path | None = None) -
     from weld_anfis.ik_model import IKModel, default_model_file
     IKModel.load(default_model_file(), arm)     # refuses a model trained for another arm
     camera = _check_calibration(options)
-    if abs(camera.plate_surface_z - arm.plate_surface_z) > 1e-6:
-        raise StackError(f'calibration plate_surface_z {camera.plate_surface_z} m does not match '
-                         f'the arm file {arm.source} ({arm.plate_surface_z} m)')
+    from weld_geometry.errors import ArmFileError
+    try:                    # the arm file owns the plate plane; the calibration must agree
+        arm.check_plate_surface_z(camera.plate_surface_z, 'the seam detector calibration')
+    except ArmFileError as exc:
+        raise StackError(str(exc)) from None
 
 
 def node_parameters(params_file: pathlib.Path, node: str) -> dict:
