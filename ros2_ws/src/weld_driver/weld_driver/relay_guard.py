@@ -24,7 +24,6 @@ hardware: see the package README.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import dataclasses
 import errno
 import json
@@ -38,10 +37,11 @@ import time
 import tty
 from typing import Callable
 
+from weld_node.parent_watch import expected_parent, set_parent_death_signal
+
 from weld_driver.torch import (GAS_RELAY, RELAY_BAUD, RELAY_REFRESH_PERIOD,
                                RELAY_REFRESH_TIMEOUT, TRIGGER_RELAY, RelayDecoder, relay_command)
 
-PR_SET_PDEATHSIG = 1                 # from <linux/prctl.h>
 MIN_TIMEOUT = 2.0 * RELAY_REFRESH_PERIOD   # [s] below this a punctual driver would trip it
 MAX_TIMEOUT = 1.0                    # [s]
 IDLE_WAKE = 0.1                      # [s] longest select() wait: how often getppid() is checked
@@ -203,15 +203,6 @@ class Board:
         self._serial.close()
 
 
-def set_parent_death_signal(sig: int = signal.SIGTERM) -> bool:
-    """Ask Linux to send sig to this process when its parent exits; False where unsupported."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
-
-
 def raise_priority() -> str:
     """The guard sleeps in select() and works microseconds per command, so a real-time
     priority costs the host nothing and keeps its timeout honest on a busy machine. Best
@@ -343,7 +334,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    parent = os.getppid()
+    # the entry script (its pid in the environment when it started this through
+    # end_with_parent), else whoever started it: a shell, a test
+    parent = expected_parent() or os.getppid()
     pdeath = set_parent_death_signal(signal.SIGTERM)
     if os.getppid() != parent:          # the parent died before the death signal was set
         print(f'relay_guard: parent {parent} already gone; not starting', file=sys.stderr)

@@ -18,11 +18,14 @@ def names(graph) -> list[str]:
 
 def test_the_sim_graph_starts_the_simulators_and_driver_first_and_the_camera_last(tmp_path):
     graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap'), tmp_path)
-    assert names(graph) == ['servo_bus_sim', 'welder_sim', 'weld_driver', 'trajectory_planner',
-                            'anfis_ik', 'seam_detector', 'bag_player']
-    driver = graph[2][1]
+    assert names(graph) == ['servo_bus_sim', 'welder_sim', 'relay_guard', 'weld_driver',
+                            'trajectory_planner', 'anfis_ik', 'seam_detector', 'bag_player']
+    driver = graph[3][1]
     assert driver['port'] == str(tmp_path / 'ttyWELD0')
-    assert driver['torch_port'] == str(tmp_path / 'ttyTORCH0')
+    # driver -> relay_guard's pty -> welder_sim's pty
+    assert driver['torch_port'] == str(tmp_path / 'ttyTORCH0') == str(graph[2][0].link())
+    guard_args = graph[2][0].args
+    assert guard_args[guard_args.index('--board') + 1] == str(graph[1][0].link())
     assert driver['torch_backend'] == 'relay' and driver['auto_start'] == 'false'
     assert graph[0][0].link() == tmp_path / 'ttyWELD0'
     assert graph[-1][0].args == [str(tmp_path / 'a.mcap'), '--loop', '--restamp']
@@ -31,9 +34,12 @@ def test_the_sim_graph_starts_the_simulators_and_driver_first_and_the_camera_las
 def test_hardware_uses_the_given_ports_and_no_simulator(tmp_path):
     graph = build_graph(StackOptions(camera='/dev/video0', sim=False, hardware=True,
                                      port='/dev/ttyUSB0', torch_port='/dev/ttyUSB1'), tmp_path)
-    assert names(graph) == ['weld_driver', 'trajectory_planner', 'anfis_ik', 'seam_detector',
-                            'camera_node']
-    assert graph[0][1]['port'] == '/dev/ttyUSB0' and graph[0][1]['torch_port'] == '/dev/ttyUSB1'
+    assert names(graph) == ['relay_guard', 'weld_driver', 'trajectory_planner', 'anfis_ik',
+                            'seam_detector', 'camera_node']
+    guard_args = graph[0][0].args
+    assert guard_args[guard_args.index('--board') + 1] == '/dev/ttyUSB1'   # the guard owns it
+    assert graph[1][1]['port'] == '/dev/ttyUSB0'
+    assert graph[1][1]['torch_port'] == str(tmp_path / 'ttyTORCH0') == str(graph[0][0].link())
     assert graph[-1][1] == {'source': '/dev/video0'}
 
 
@@ -48,7 +54,7 @@ def test_travel_speed_and_record_reach_their_nodes(tmp_path):
 def test_only_keeps_the_named_nodes_in_start_order_and_refuses_an_unknown_one(tmp_path):
     graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap',
                                      only=['seam_detector', 'weld_driver']), tmp_path)
-    assert names(graph) == ['weld_driver', 'seam_detector']
+    assert names(graph) == ['relay_guard', 'weld_driver', 'seam_detector']   # guard: driver's
     with pytest.raises(StackError, match='--only seam_detektor: not in this graph'):
         build_graph(StackOptions(bag=tmp_path / 'a.mcap', only=['seam_detektor']), tmp_path)
 

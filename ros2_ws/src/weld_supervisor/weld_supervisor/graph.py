@@ -10,20 +10,28 @@ from weld_supervisor.options import StackOptions
 from weld_supervisor.processes import NodeSpec
 
 Graph = list[tuple[NodeSpec, dict[str, str]]]   # (process, its -p overrides), in start order
+RELAY_EVENTS = 'relay_events.jsonl'   # relay_guard's log of every relay switch, in the run dir
 
 
 def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
     """The processes to start, in start order (hardware and driver first, camera last)."""
     servo_port = str(run_dir / 'ttyWELD0') if options.sim else options.port
-    torch_port = str(run_dir / 'ttyTORCH0') if options.sim else options.torch_port
+    board_port = str(run_dir / 'ttyBOARD0') if options.sim else options.torch_port
+    torch_port = str(run_dir / 'ttyTORCH0')      # relay_guard's pty, in both modes
     graph: Graph = []
     if options.sim:
         graph.append((NodeSpec('servo_bus_sim', 'weld_sim', 'servo_bus_sim',
                                ['--link', servo_port, '--control', str(run_dir / 'bus.sock')]),
                       {}))
         graph.append((NodeSpec('welder_sim', 'weld_sim', 'welder_sim',
-                               ['--link', torch_port, '--control', str(run_dir / 'welder.sock')]),
+                               ['--link', board_port, '--control', str(run_dir / 'welder.sock')]),
                       {}))
+    # The guard of the arc owns the relay board and is not the process most likely to die with
+    # it: the driver talks to the board through relay_guard's pty, which opens every relay when
+    # the driver stops refreshing, closes the pty (dies) or this script dies.
+    graph.append((NodeSpec('relay_guard', 'weld_driver', 'relay_guard',
+                           ['--board', board_port, '--link', torch_port,
+                            '--events', str(run_dir / RELAY_EVENTS)]), {}))
     # The simulated welder sits behind the same relay-board protocol as the real torch, so the
     # driver runs the hardware code path in simulation too; only the port names differ.
     driver = {'port': servo_port, 'torch_backend': 'relay', 'torch_port': torch_port,
@@ -49,6 +57,8 @@ def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
                                params=False), {}))
     if options.only:
         wanted = set(options.only)
+        if 'weld_driver' in wanted:
+            wanted.add('relay_guard')    # the driver's torch port is the guard's pty
         known = {spec.name for spec, _ in graph}
         unknown = wanted - known
         if unknown:

@@ -26,7 +26,8 @@ class Records:
 
     Written by the monitor's executor threads and read by the supervisor: hold `lock`.
     Tuples: execution (stamp_ns, state, time_from_start [s], progress, plan_stamp_ns, reason),
-    joint_states (stamp_ns, positions [rad]), torch (stamp_ns, state, arc_on).
+    joint_states (stamp_ns, positions [rad]), torch (stamp_ns, state, arc_on),
+    relay_switches (wall clock ns, relay, on): what relay_guard wrote to the board.
     """
 
     def __init__(self):
@@ -41,6 +42,7 @@ class Records:
         self.execution: list[tuple[int, int, float, float, int, str]] = []
         self.joint_states: list[tuple[int, list[float]]] = []
         self.torch: list[tuple[int, int, bool]] = []
+        self.relay_switches: list[tuple[int, int, bool]] = []
 
     def add_seam(self, msg: SeamPath):
         with self.lock:
@@ -67,3 +69,23 @@ class Records:
     def add_joints(self, stamp, positions) -> None:
         with self.lock:
             self.joint_states.append((stamp_ns(stamp), list(positions)))
+
+    def load_relay_events(self, path) -> int:
+        """Read relay_guard's --events file (JSON lines: t_ns, relay, on, by, reason): the
+        relay switches as the board saw them, also those the driver could not report (it
+        died). Returns how many; 0 when there is no such file."""
+        import json
+        import pathlib
+        path = pathlib.Path(path)
+        if not path.is_file():
+            return 0
+        switches = []
+        for line in path.read_text().splitlines():
+            try:
+                event = json.loads(line)
+                switches.append((int(event['t_ns']), int(event['relay']), bool(event['on'])))
+            except (ValueError, KeyError, TypeError):
+                continue          # a line cut by a kill: the lines before it still count
+        with self.lock:
+            self.relay_switches = switches
+        return len(switches)

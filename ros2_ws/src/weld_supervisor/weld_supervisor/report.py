@@ -49,6 +49,35 @@ def arc_length_coordinate(points: np.ndarray, polyline: np.ndarray) -> np.ndarra
     return start[k] + t[np.arange(len(points)), k] * seg_len[k]
 
 
+def arc_on_seconds(torch: list[tuple[int, int, bool]],
+                   relay_switches: list[tuple[int, int, bool]],
+                   started_at_ns: int) -> tuple[float | None, str]:
+    """[s] the arc was on since started_at_ns, and where that comes from.
+
+    relay_guard's log of the trigger relay (relay 1) at the board comes first: it also holds
+    the openings the driver could not report (it was killed with the arc on). Without it, the
+    driver's TorchState messages; when they end with the arc on, its end is unknown: None.
+    """
+    trigger = [(t, on) for t, relay, on in relay_switches if relay == 1]
+    if trigger:
+        total, since = 0.0, None
+        for t, on in trigger:
+            if on and since is None:
+                since = max(t, started_at_ns)
+            elif not on and since is not None:
+                total += max(0, t - since) * 1e-9
+                since = None
+        if since is None:
+            return total, 'relay_guard'
+    if torch and torch[-1][2]:
+        return None, 'torch state (ends with the arc on: its end is unknown)'
+    total = 0.0
+    for (t0, _, on), (t1, _, _) in zip(torch, torch[1:]):
+        if on and t0 >= started_at_ns:
+            total += (t1 - t0) * 1e-9
+    return total, 'torch state'
+
+
 def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
     """Everything the report shows, as arrays and numbers; raises ReportError when unable."""
     arm = load_arm()
@@ -97,10 +126,9 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
     along = arc_length_coordinate(tool[weld], reference)
     speed = float(np.polyfit((js_t[weld] - js_t[weld][0]) * 1e-9, along, 1)[0])
 
-    arc_on_s = 0.0
-    for (t0, _, on), (t1, _, _) in zip(torch, torch[1:] + [(torch[-1][0], 0, False)]):
-        if on and t0 >= started_at_ns:
-            arc_on_s += (t1 - t0) * 1e-9
+    with records.lock:
+        relay_switches = list(records.relay_switches)
+    arc_on_s, arc_source = arc_on_seconds(torch, relay_switches, started_at_ns)
     floor = quantization_floor_rms(arm, planned_q[planned_weld], planned_tool[planned_weld])
     detected = _points(weld_seam)
     detection_rms_mm = None      # unknown without ground truth
@@ -116,7 +144,8 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
             'seam_length_mm': round(plan.seam_length * 1e3, 3),
             'planned_travel_speed_mm_s': round(plan.travel_speed * 1e3, 4),
             'achieved_travel_speed_mm_s': round(speed * 1e3, 4),
-            'arc_on_s': round(arc_on_s, 3),
+            'arc_on_s': round(arc_on_s, 3) if arc_on_s is not None else None,
+            'arc_on_source': arc_source,
             'planned_arc_on_s': round(plan.arc_off_time - plan.arc_on_time, 3),
             'executed_rms_mm': round(float(np.sqrt(np.mean(error ** 2))) * 1e3, 4),
             'executed_max_mm': round(float(np.max(error)) * 1e3, 4),
@@ -222,8 +251,11 @@ def format_summary(summary: dict) -> str:
         f"  seam length          {summary['seam_length_mm']:.1f} mm",
         f"  travel speed         {summary['achieved_travel_speed_mm_s']:.3f} mm/s achieved, "
         f"{summary['planned_travel_speed_mm_s']:.3f} mm/s planned",
-        f"  arc on               {summary['arc_on_s']:.2f} s "
-        f"(planned {summary['planned_arc_on_s']:.2f} s)",
+        (f"  arc on               {summary['arc_on_s']:.2f} s "
+         f"(planned {summary['planned_arc_on_s']:.2f} s)"
+         if summary['arc_on_s'] is not None else
+         f"  arc on               unknown: {summary.get('arc_on_source', '')} "
+         f"(planned {summary['planned_arc_on_s']:.2f} s)"),
         f"  tool-path error      RMS {summary['executed_rms_mm']:.3f} mm, "
         f"max {summary['executed_max_mm']:.3f} mm vs {summary['reference']}",
         f"  servo resolution     RMS floor {summary['quantization_floor_rms_mm']:.3f} mm",

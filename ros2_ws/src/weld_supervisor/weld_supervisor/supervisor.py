@@ -240,6 +240,8 @@ class Supervisor:
 
     def _report(self):
         from weld_supervisor import report
+        from weld_supervisor.graph import RELAY_EVENTS
+        self.records.load_relay_events(self.run_dir / RELAY_EVENTS)
         try:
             summary = report.write_report(self.records, self.weld_seam, self.options.report,
                                           self.started_at)
