@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from weld_msgs.cdr import header_stamp_ns, restamp
 
 from weld_sim import make_bags
 import weld_bags as rb
@@ -86,8 +87,8 @@ def test_remaps_restamp_and_header_detection():
     img = Image(height=1, width=2, encoding='mono8', step=2, data=b'\x01\x02')
     img.header.stamp.sec, img.header.stamp.nanosec = 7, 8
     data = serialize_message(img)
-    assert rb.header_stamp_ns(data) == 7_000_000_008
-    out = deserialize_message(rb.restamp_cdr(data, 1_765_700_123_456_789_012), Image)
+    assert header_stamp_ns(data) == 7_000_000_008            # what the player restamps with
+    out = deserialize_message(restamp(data, 1_765_700_123_456_789_012), Image)
     assert (out.header.stamp.sec, out.header.stamp.nanosec) == (1_765_700_123, 456_789_012)
     assert bytes(out.data) == b'\x01\x02' and out.width == 2
 

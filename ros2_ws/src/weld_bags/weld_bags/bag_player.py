@@ -33,8 +33,8 @@ from weld_bags import message_types
 from weld_bags.bag_format import MESSAGE_ENCODING, TopicInfo
 from weld_bags.bag_reader import BagMessage, BagReader
 from weld_bags.errors import BagError
-from weld_bags.playback import (header_stamp_ns, parse_remaps, restamp_cdr, split_ros_args,
-                                starts_with_header)
+from weld_bags.playback import parse_remaps, split_ros_args, starts_with_header
+from weld_msgs.cdr import header_stamp_ns, restamp
 
 NODE_NAME = 'bag_player'
 
@@ -231,7 +231,7 @@ class BagPlayer(Node):
                 if len(self._stamp_map) > 256:
                     self._stamp_map.clear()
                 self._stamp_map[key] = self.get_clock().now().nanoseconds
-            data = restamp_cdr(data, self._stamp_map[key])
+            data = restamp(data, self._stamp_map[key])
         pub.publish(data)
         self.published += 1
         self._bag_time_ns = m.log_time_ns

@@ -1,18 +1,16 @@
-"""Playback helpers of bag_player: remaps, header detection and restamping of raw CDR."""
+"""Playback helpers of bag_player: remaps, header detection, command-line splitting.
+
+The header stamp of raw CDR is read and replaced by weld_msgs.cdr (one implementation for the
+stack: the driver reads trajectory stamps with it too).
+"""
 
 from __future__ import annotations
-
-import struct
-
 
 from weld_bags.errors import BagError
 
 
 # --------------------------------------------------------------------------------------------
 # playback helpers (the bag_player node calls these)
-
-_STAMP = {True: struct.Struct('<iI'), False: struct.Struct('>iI')}
-
 
 def parse_remaps(items: list[str]) -> dict[str, str]:
     """{from: to} of 'FROM:=TO' items (absolute topic names)."""
@@ -33,23 +31,6 @@ def starts_with_header(msg_class: type) -> bool:
     first = slots[0]
     return (getattr(first, 'name', None) == 'Header'
             and list(getattr(first, 'namespaces', [])) == ['std_msgs', 'msg'])
-
-
-def header_stamp_ns(data: bytes) -> int:
-    """[ns] header.stamp of the CDR bytes of a Header-first message."""
-    if len(data) < 12:
-        raise BagError(f'{len(data)} B is too short for a message with a header')
-    sec, nanosec = _STAMP[data[1] & 1 == 1].unpack_from(data, 4)
-    return sec * 1_000_000_000 + nanosec
-
-
-def restamp_cdr(data: bytes, stamp_ns: int) -> bytes:
-    """CDR bytes of a Header-first message with header.stamp replaced (sec, nanosec)."""
-    if len(data) < 12:
-        raise BagError(f'{len(data)} B is too short for a message with a header')
-    little = data[1] & 1 == 1
-    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    return data[:4] + _STAMP[little].pack(sec, nanosec) + data[12:]
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
