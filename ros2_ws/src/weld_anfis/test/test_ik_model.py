@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from weld_anfis import ik_model
-from weld_anfis.errors import AnfisError, ModelFileError, TrainingError
+from weld_anfis.errors import ModelFileError, TrainingError
 from weld_anfis.ik_model import (AnfisIK, IKModel, TrainConfig, Volume, default_model_file,
                                  solve_seam, train_ik_model, training_data)
 from weld_anfis.train import main as train_main

@@ -1,1 +1,1 @@
-"""Shared geometry of the weld stack: polylines, rotations and the arm model. Pure (numpy, PyYAML)."""
+"""Shared geometry of the weld stack: polylines, rotations, the arm model. Pure (numpy, PyYAML)."""

@@ -114,7 +114,7 @@ class ArmModel:
         return 2.0 * math.pi / self.ticks_per_revolution
 
     def to_ticks(self, q: np.ndarray) -> np.ndarray:
-        """Servo positions [ticks] (..., 3), rounded to whole ticks (as float), of q (..., 3) [rad].
+        """Servo positions [ticks] (..., 3), rounded to whole ticks (float), of q (..., 3) [rad].
 
         Vectorised ``JointSpec.to_ticks`` of every joint; not clipped to the tick limits.
         """

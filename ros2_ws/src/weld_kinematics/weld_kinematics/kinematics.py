@@ -67,10 +67,6 @@ class IKResult:
         return next((r for r in self.reason if r), '')
 
 
-
-
-
-
 def jacobian(arm: ArmModel, q: np.ndarray) -> np.ndarray:
     """Analytic position Jacobian d p / d q (eq. 24), shape (..., 3, 3) [m/rad]."""
     q = np.asarray(q, dtype=float)
@@ -109,8 +105,6 @@ def near_singularity(arm: ArmModel, q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     r = arm.a2 * np.cos(q[..., 1]) + arm.a3 * np.cos(q[..., 1] + q[..., 2])
     return (np.abs(np.sin(q[..., 2])) < SINGULAR_SIN_THETA3) | (np.abs(r) < SINGULAR_RHO)
-
-
 
 
 def inverse_position(arm: ArmModel, p: np.ndarray, elbow: str | None = None) -> IKResult:
