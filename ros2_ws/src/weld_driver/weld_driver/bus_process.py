@@ -389,7 +389,7 @@ class BusClient:
         while True:
             try:
                 msg = self.conn.recv()
-            except (EOFError, OSError):
+            except (EOFError, OSError, TypeError, ValueError):   # closed (here or there)
                 break
             kind = msg[0]
             if kind == 'state':
