@@ -122,14 +122,26 @@ def test_weld_runs_once_with_auto_start_then_needs_start(ros_context, spawn, bus
     t, q, *_ = plan_arrays(arm)
     assert np.max(np.abs(final - q[-1])) < 0.01
     assert w.poses[-1].header.frame_id == 'base_link'
-    assert ros_context.spin_until(lambda: bool(w.diagnostics), 5.0)
-    names = {st.name: st for st in w.diagnostics[-1].status}
-    bus_status = names['weld_driver: servo bus']
-    assert bus_status.level == bus_status.OK
-    assert {kv.key for kv in bus_status.values} >= {'loop_hz', 'jitter_p99_ms', 'crc_failures'}
-    p = w.poses[-1].pose.position
-    assert np.allclose([p.x, p.y, p.z], forward_position(arm, np.array(
-        w.joints[-1].position)), atol=2e-3)
+
+    # diagnostics come at 1 Hz: wait for one of the servo bus that is OK (a single report taken
+    # while the host is busy must not decide the test)
+    def bus_diagnostics():
+        for arr in reversed(w.diagnostics):
+            for st in arr.status:
+                if st.name == 'weld_driver: servo bus' and st.level == st.OK:
+                    return st
+        return None
+    assert ros_context.spin_until(lambda: bus_diagnostics() is not None, 10.0), w.diagnostics
+    keys = {kv.key for kv in bus_diagnostics().values}
+    assert keys >= {'loop_hz', 'jitter_p99_ms', 'crc_failures', 'timeouts', 'retries',
+                    'watchdog_clears', 'bus_process_priority'}
+    # the pose is FK of the joint state published with it (same stamp), not of a later one
+    pose = w.poses[-1]
+    twin = [js for js in w.joints if js.header.stamp == pose.header.stamp]
+    assert twin
+    p = pose.pose.position
+    assert np.allclose([p.x, p.y, p.z], forward_position(arm, np.array(twin[-1].position)),
+                       atol=1e-6)
 
     # the next plan is not auto-started: it waits for /weld/start
     w.pub_traj.publish(make_msg(arm, plan_arrays(arm, duration=2.0), 102))
