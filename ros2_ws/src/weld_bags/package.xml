@@ -12,6 +12,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>weld_msgs</exec_depend>
+  <exec_depend>weld_node</exec_depend>
   <exec_depend>weld_perception</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap (PyPI, pinned in requirements.txt): no rosdep key -->

@@ -25,5 +25,9 @@ setup(
             'bag_recorder = weld_bags.bag_recorder:main',
             'bag_recover = weld_bags.bag_recover:main',
         ],
+        'weld_node.parameters': [
+            'bag_player = weld_bags.node_parameters:BAG_PLAYER',
+            'bag_recorder = weld_bags.node_parameters:BAG_RECORDER',
+        ],
     },
 )

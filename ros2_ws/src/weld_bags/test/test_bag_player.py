@@ -9,7 +9,6 @@ import time
 import cv2
 import numpy as np
 import pytest
-import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from weld_msgs.cdr import header_stamp_ns, restamp
 
@@ -19,7 +18,7 @@ from weld_sim import scene_renderer as sr
 
 ROOT = pathlib.Path(__file__).resolve().parents[4]
 BAGS = ROOT / 'bags'
-CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'bags.yaml'
+CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'bag_player.yaml'
 T0 = 1_765_700_000 * 10**9
 
 
@@ -96,15 +95,16 @@ def test_remaps_restamp_and_header_detection():
 def test_declared_defaults_match_config_file(ros_context, tmp_path):
     from rclpy.parameter import Parameter
     from weld_bags.bag_player import BagPlayer
+    from weld_bags.node_parameters import BAG_PLAYER
+    from weld_node.parameters import config_file_problems
     bag = _test_bag(tmp_path / 'p.mcap')
     player = BagPlayer(context=ros_context.context, parameter_overrides=[
         Parameter('bag', value=str(bag)), Parameter('delay', value=100.0)])
     try:
-        config = yaml.safe_load(CONFIG.read_text())['bag_player']['ros__parameters']
-        for name, value in config.items():
-            if name == 'delay':
-                continue
-            assert player.get_parameter(name).value == value, name
+        assert config_file_problems(BAG_PLAYER, CONFIG) == []
+        for name, spec in BAG_PLAYER.items():
+            if name not in ('bag', 'delay') and spec.type is not list:   # arrays: unset
+                assert player.get_parameter(name).value == spec.default, name
         desc = player.describe_parameter('rate')
         assert '[1]' in desc.description and desc.floating_point_range[0].from_value > 0
         assert player.describe_parameter('bag').read_only
@@ -209,7 +209,7 @@ def test_bad_paths_and_help():
     bag = BAGS / 'horizontal.mcap'
     run = subprocess.run([sys.executable, exe, bag, '--rate', '5000'], capture_output=True,
                          text=True, timeout=60)
-    assert run.returncode == 2 and 'rate out of range' in run.stderr
+    assert run.returncode == 2 and 'rate = 5000.0: out of range 0.01..1000.0' in run.stderr
 
 
 def test_start_offset_skips_the_beginning(ros_context, tmp_path):

@@ -8,7 +8,6 @@ import subprocess
 import sys
 
 import pytest
-import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
@@ -16,7 +15,7 @@ import weld_bags as rb
 from weld_bags.bag_recorder import TopicRecorder, subscription_qos
 
 ROOT = pathlib.Path(__file__).resolve().parents[4]
-CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'bags.yaml'
+CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'bag_recorder.yaml'
 _spec = importlib.util.spec_from_file_location(
     'weld_msgs_samples', ROOT / 'ros2_ws' / 'src' / 'weld_msgs' / 'test' / 'sample_messages.py')
 samples = importlib.util.module_from_spec(_spec)
@@ -128,13 +127,16 @@ def test_topic_recorder_in_process(ros_context, tmp_path):
 def test_declared_defaults_match_config_file(ros_context, tmp_path):
     from rclpy.parameter import Parameter
     from weld_bags.bag_recorder import BagRecorder
+    from weld_bags.node_parameters import BAG_RECORDER
+    from weld_node.parameters import config_file_problems
     rec = BagRecorder(context=ros_context.context, parameter_overrides=[
         Parameter('output', value=str(tmp_path / 'd.mcap')),
         Parameter('topics', value=['/x'])])
     try:
-        config = yaml.safe_load(CONFIG.read_text())['bag_recorder']['ros__parameters']
-        for name, value in config.items():
-            assert rec.get_parameter(name).value == value, name
+        assert config_file_problems(BAG_RECORDER, CONFIG) == []
+        for name, spec in BAG_RECORDER.items():
+            if name not in ('output', 'topics'):
+                assert rec.get_parameter(name).value == spec.default, name
         assert rec.describe_parameter('output').read_only
         assert '[s]' in rec.describe_parameter('flush_interval').description
     finally:

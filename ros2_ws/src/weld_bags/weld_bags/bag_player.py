@@ -24,64 +24,39 @@ import sys
 import threading
 import time
 
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from weld_node.node_runner import declare_parameters, run_node
 
 from weld_bags import message_types
 from weld_bags.bag_format import MESSAGE_ENCODING, TopicInfo
 from weld_bags.bag_reader import BagMessage, BagReader
 from weld_bags.errors import BagError
+from weld_bags.node_parameters import BAG_PLAYER
 from weld_bags.playback import parse_remaps, split_ros_args, starts_with_header
 from weld_msgs.cdr import header_stamp_ns, restamp
 
 NODE_NAME = 'bag_player'
 
 
-def _descriptor(description: str, read_only: bool = False,
-                minimum: float | None = None, maximum: float | None = None
-                ) -> ParameterDescriptor:
-    desc = ParameterDescriptor(description=description, read_only=read_only)
-    if minimum is not None:
-        desc.floating_point_range = [FloatingPointRange(from_value=minimum, to_value=maximum,
-                                                        step=0.0)]
-    return desc
-
-
 class BagPlayer(Node):
-    """Publish one bag (parameters: bag, rate, loop, start_offset, topics, remap, clock,
-    restamp, decompress, delay; defaults in config/bags.yaml)."""
+    """Publish one bag (parameters: node_parameters.BAG_PLAYER)."""
+
+    PARAMETERS = BAG_PLAYER
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        p = self.declare_parameter
-        string_array = ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY)
-        self.bag_path = p('bag', '', _descriptor(
-            'bag to play: a .mcap file or a rosbag2 bag folder', read_only=True)).value
-        self.rate = p('rate', 1.0, _descriptor(
-            'playback speed [1] relative to the recorded timing', minimum=0.01,
-            maximum=1000.0)).value
-        self.loop = p('loop', False, _descriptor('start again at the end')).value
-        self.start_offset = p('start_offset', 0.0, _descriptor(
-            'skip this much of the beginning of the bag [s]', minimum=0.0, maximum=1e9)).value
-        string_array.description = 'topics to play (recorded names); empty = all'
-        self.only_topics = list(p('topics', Parameter.Type.STRING_ARRAY, string_array).value
-                                or [])
-        remap_desc = ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY,
-                                         description='topic remaps, each /from:=/to')
-        remap_items = list(p('remap', Parameter.Type.STRING_ARRAY, remap_desc).value or [])
-        self.clock_hz = p('clock', 0.0, _descriptor(
-            'publish the bag time on /clock at this rate [Hz]; 0 = no /clock', minimum=0.0,
-            maximum=1000.0)).value
-        self.restamp = p('restamp', False, _descriptor(
-            'set header.stamp to the time of publishing instead of the recorded stamp')).value
-        self.decompress = p('decompress', False, _descriptor(
-            'also publish .../compressed images decoded as sensor_msgs/Image on the topic '
-            'without /compressed')).value
-        self.delay = p('delay', 0.0, _descriptor(
-            'wait this long after start-up before the first message [s] (discovery)',
-            minimum=0.0, maximum=3600.0)).value
+        values = declare_parameters(self, self.PARAMETERS)
+        self.bag_path = values['bag']
+        self.rate = values['rate']
+        self.loop = values['loop']
+        self.start_offset = values['start_offset']
+        self.only_topics = values['topics']
+        remap_items = values['remap']
+        self.clock_hz = values['clock']
+        self.restamp = values['restamp']
+        self.decompress = values['decompress']
+        self.delay = values['delay']
         if not self.bag_path:
             raise BagError('parameter bag is empty: name the .mcap file to play')
         self.remaps = parse_remaps(remap_items)
@@ -276,7 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog='bag_player',
         description='Publish the topics of an MCAP bag (ours or one ros2 bag record wrote) '
                     'with their recorded timing and QoS. ROS arguments (--ros-args ...) are '
-                    'passed on; options given here override config/bags.yaml.')
+                    'passed on; options given here override config/bag_player.yaml.',
+        epilog=BAG_PLAYER.help_text(), formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('bag', help='.mcap file or rosbag2 bag folder')
     parser.add_argument('--rate', type=float, help='playback speed, 1 = as recorded')
     parser.add_argument('--loop', action='store_true', default=None, help='play forever')
@@ -305,36 +281,18 @@ def overrides_from_args(args: argparse.Namespace) -> list[Parameter]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from rclpy.exceptions import InvalidParameterValueException
-    from rclpy.executors import ExternalShutdownException
     argv = list(sys.argv if argv is None else argv)
     ours, ros_args = split_ros_args(argv[1:])
     args = build_parser().parse_args(ours)
-    if args.rate is not None and args.rate <= 0:
-        print(f'bag_player: --rate {args.rate} must be positive', file=sys.stderr)
-        return 2
     try:
         parse_remaps(args.remap or [])
     except BagError as exc:
         print(f'bag_player: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=argv[:1] + ros_args)
-    node = None
-    try:
-        node = BagPlayer(parameter_overrides=overrides_from_args(args))
-        while rclpy.ok() and not node.finished.is_set():
-            rclpy.spin_once(node, timeout_sec=0.1)
-        return 0
-    except (BagError, InvalidParameterValueException) as exc:
-        print(f'bag_player: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(BagPlayer, argv[:1] + ros_args, check_help=False,
+                    node_kwargs={'parameter_overrides': overrides_from_args(args)},
+                    fatal_errors=(BagError,), fatal_code=2, cleanup=BagPlayer.stop,
+                    finished=lambda node: node.finished.is_set())
 
 
 if __name__ == '__main__':

@@ -28,16 +28,15 @@ import sys
 import time
 from typing import Iterable
 
-import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from weld_node.node_runner import declare_parameters, run_node
 
 from weld_bags import message_types
 from weld_bags.bag_format import COMPRESSION, DEFAULT_CHUNK_SIZE, RecordedQos
 from weld_bags.bag_writer import BagWriter
 from weld_bags.errors import BagError
+from weld_bags.node_parameters import BAG_RECORDER
 from weld_bags.playback import split_ros_args
 
 NODE_NAME = 'bag_recorder'
@@ -167,45 +166,20 @@ class TopicRecorder:
                     pass
 
 
-def _descriptor(description: str, read_only: bool = False, int_range=None,
-                float_range=None) -> ParameterDescriptor:
-    desc = ParameterDescriptor(description=description, read_only=read_only)
-    if int_range is not None:
-        desc.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1],
-                                           step=1)]
-    if float_range is not None:
-        desc.floating_point_range = [FloatingPointRange(from_value=float_range[0],
-                                                        to_value=float_range[1], step=0.0)]
-    return desc
-
-
 class BagRecorder(Node):
-    """The recorder as a node (parameters: output, topics, all, compression, chunk_size,
-    flush_interval, discovery_period, overwrite; defaults in config/bags.yaml)."""
+    """The recorder as a node (parameters: node_parameters.BAG_RECORDER)."""
+
+    PARAMETERS = BAG_RECORDER
 
     def __init__(self, **kwargs):
         # no /rosout: the closing report comes after a signal has shut the context down
         kwargs.setdefault('enable_rosout', False)
         super().__init__(NODE_NAME, **kwargs)
-        p = self.declare_parameter
-        output = p('output', '', _descriptor('the .mcap file to write', read_only=True)).value
-        topics = p('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='topics to record')).value or []
-        all_topics = p('all', False, _descriptor('record every non-hidden topic',
-                                                 read_only=True)).value
-        compression = p('compression', 'zstd', _descriptor(
-            'chunk compression: zstd, lz4 or none', read_only=True)).value
-        chunk_size = p('chunk_size', DEFAULT_CHUNK_SIZE, _descriptor(
-            'chunk size [B]; a chunk is written when it grows past this', read_only=True,
-            int_range=(1024, 1 << 30))).value
-        flush_interval = p('flush_interval', 1.0, _descriptor(
-            'write the open chunk at least this often [s]; bounds what a kill loses',
-            float_range=(0.05, 3600.0))).value
-        period = p('discovery_period', 0.5, _descriptor(
-            'look for new topics this often [s]', float_range=(0.05, 60.0))).value
-        overwrite = p('overwrite', False, _descriptor(
-            'replace an existing output file (false: refuse to start)', read_only=True)).value
+        values = declare_parameters(self, self.PARAMETERS)
+        output, topics, all_topics = values['output'], values['topics'], values['all']
+        compression, chunk_size = values['compression'], values['chunk_size']
+        flush_interval, period = values['flush_interval'], values['discovery_period']
+        overwrite = values['overwrite']
         if not output:
             raise BagError('parameter output is empty: name the .mcap file to write')
         if compression not in COMPRESSION:
@@ -231,7 +205,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='bag_recorder',
         description='Record topics into a rosbag2-layout MCAP file (readable by ros2 bag '
-                    'play and bag_player). Ctrl-C or SIGTERM finishes the file.')
+                    'play and bag_player). Ctrl-C or SIGTERM finishes the file.',
+        epilog=BAG_RECORDER.help_text(), formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('-o', '--output', required=True, help='the .mcap file to write')
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument('--topics', nargs='+', metavar='T', help='topics to record')
@@ -247,8 +222,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from rclpy.exceptions import InvalidParameterValueException
-    from rclpy.executors import ExternalShutdownException
     argv = list(sys.argv if argv is None else argv)
     ours, ros_args = split_ros_args(argv[1:])
     args = build_parser().parse_args(ours)
@@ -256,22 +229,9 @@ def main(argv: list[str] | None = None) -> int:
               'compression': args.compression, 'chunk_size': args.chunk_size,
               'flush_interval': args.flush_interval, 'overwrite': args.overwrite or None}
     overrides = [Parameter(k, value=v) for k, v in values.items() if v is not None]
-    rclpy.init(args=argv[:1] + ros_args)
-    node = None
-    try:
-        node = BagRecorder(parameter_overrides=overrides)
-        rclpy.spin(node)
-        return 0
-    except (BagError, InvalidParameterValueException) as exc:
-        print(f'bag_recorder: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(BagRecorder, argv[:1] + ros_args, check_help=False,
+                    node_kwargs={'parameter_overrides': overrides}, fatal_errors=(BagError,),
+                    fatal_code=2, cleanup=BagRecorder.close)
 
 
 if __name__ == '__main__':
