@@ -23,5 +23,8 @@ setup(
         'console_scripts': [
             'trajectory_planner = weld_kinematics.trajectory_planner_node:main',
         ],
+        'weld_node.parameters': [
+            'trajectory_planner = weld_kinematics.node_parameters:TRAJECTORY_PLANNER',
+        ],
     },
 )

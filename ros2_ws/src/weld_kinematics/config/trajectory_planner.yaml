@@ -1,8 +1,8 @@
 # Parameters of the trajectory_planner node (weld_kinematics). Load with
 #   trajectory_planner --ros-args --params-file config/trajectory_planner.yaml
-# Units: m, s, m/s, rad, V. Ranges and meanings: `trajectory_planner --help` or the
-# ParameterDescriptors (weld_kinematics/trajectory_planner.py PARAMETERS); test_trajectory_planner
-# checks that these values are the code defaults.
+# Units: m, s, m/s, rad, V. Ranges and meanings: `trajectory_planner --help`. The table in
+# weld_kinematics/node_parameters.py is the source; test_trajectory_planner checks that these
+# values are its defaults.
 trajectory_planner:
   ros__parameters:
     travel_speed: 0.008        # [m/s] torch travel speed along the seam (JointPath.travel_speed > 0 overrides)
@@ -15,8 +15,8 @@ trajectory_planner:
     max_joint_step: 0.05       # [rad] larger joint change between neighbouring path points is refused
     linear_speed: 0.03         # [m/s] peak tool speed of the straight descent and lift
     speed_ramp_time: 0.1       # [s] smoothstep speed ramp at the weld start and end
-    wire_feed_speed: 0.08      # [m/s] wire feed speed set-point during the weld (4.8 m/min)
-    voltage: 18.0              # [V] arc voltage set-point during the weld
+    wire_feed_speed: 0.08      # [m/s] wire feed speed set-point during the weld (4.8 m/min; 0.01..0.5)
+    voltage: 18.0              # [V] arc voltage set-point during the weld (10..50 V, as the driver)
     republish_tolerance: 0.0001  # [rad] an unchanged joint path (within this) is not replanned
     tool_path_spacing: 0.002   # [m] tool travel between /weld/planned_tool_path poses
     publish_unchanged: false   # true: plan and publish every JointPath (latency measurements)

@@ -10,6 +10,11 @@ from weld_geometry.arm_model import load_arm
 from weld_geometry.forward_kinematics import forward_position
 from weld_kinematics.errors import JointPathError, PlannerConfigError, PlanningError
 from weld_kinematics.kinematics import inverse_position
+from weld_node.parameters import config_file_problems
+
+from weld_kinematics.arc_set_points import (VOLTAGE_RANGE, WIRE_FEED_SPEED_RANGE,
+                                            set_point_problem)
+from weld_kinematics.node_parameters import TRAJECTORY_PLANNER
 from weld_kinematics.trajectory_planner import (PARAMETERS, PlannerConfig, plan_weld,
                                                 validate_joint_path, weld_arc_length)
 
@@ -245,13 +250,38 @@ def test_weld_arc_length_profile():
 
 
 def test_settings_are_validated_by_name():
-    with pytest.raises(PlannerConfigError, match=r'sample_period = 0\.0 s: must be in'):
+    with pytest.raises(PlannerConfigError, match=r'sample_period = 0\.0 s: out of range 0\.001\.\.0\.1 s'):
         PlannerConfig(sample_period=0.0)
     with pytest.raises(PlannerConfigError, match='travel_speed = nan'):
         PlannerConfig(travel_speed=float('nan'))
 
 
-def test_the_config_file_holds_the_code_defaults():
-    params = yaml.safe_load(CONFIG_FILE.read_text())['trajectory_planner']['ros__parameters']
-    for name, spec in PARAMETERS.items():
-        assert params[name] == spec.default, name
+def test_the_config_file_holds_the_table_defaults():
+    assert config_file_problems(TRAJECTORY_PLANNER, CONFIG_FILE) == []
+    assert set(PARAMETERS) < set(TRAJECTORY_PLANNER)
+    assert PlannerConfig() == PlannerConfig(**{n: TRAJECTORY_PLANNER[n].default
+                                               for n in PARAMETERS})
+
+
+def test_the_set_points_follow_the_drivers_rule():
+    """The table's range is the rule's range: what the planner takes, the driver takes."""
+    for name, (low, high) in (('wire_feed_speed', WIRE_FEED_SPEED_RANGE),
+                              ('voltage', VOLTAGE_RANGE)):
+        spec = PARAMETERS[name]
+        assert (spec.low, spec.high) == (low, high)
+        for value in (low, high):
+            values = {'wire_feed_speed': 0.08, 'voltage': 18.0, name: value}
+            assert set_point_problem(**values) == ''
+            PlannerConfig(**values)
+        for value in (0.0, low * 0.99, high * 1.01):
+            values = {'wire_feed_speed': 0.08, 'voltage': 18.0, name: value}
+            assert name in set_point_problem(**values)
+            with pytest.raises(PlannerConfigError, match=f'{name} = '):
+                PlannerConfig(**values)
+
+
+def test_a_plan_with_set_points_the_driver_refuses_is_refused(arm):
+    config = PlannerConfig()
+    object.__setattr__(config, 'wire_feed_speed', 0.0)   # past the config's own check
+    with pytest.raises(PlanningError, match=r'wire_feed_speed 0\.0 m/s is outside'):
+        plan_weld(arm, joint_path(arm, straight_seam(arm, 0.02)), config)

@@ -6,7 +6,6 @@ import sys
 
 import numpy as np
 import pytest
-import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
@@ -19,8 +18,8 @@ from weld_geometry.arm_model import load_arm
 from weld_geometry.forward_kinematics import forward_position
 from weld_kinematics.kinematics import inverse_position
 from weld_kinematics.trajectory_planner import PARAMETERS, plan_weld
-from weld_kinematics.trajectory_planner_node import (NODE_PARAMETERS, TrajectoryPlannerNode,
-                                                     plan_to_message, tool_path_indices)
+from weld_kinematics.trajectory_planner_node import (TrajectoryPlannerNode, plan_to_message,
+                                                     tool_path_indices)
 
 CONFIG_FILE = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'trajectory_planner.yaml'
 
@@ -134,13 +133,6 @@ def test_parameters_are_described_and_validated(planner):
     assert not result.successful
     assert node.set_parameters([Parameter('travel_speed', value=0.01)])[0].successful
     assert node.config.travel_speed == 0.01
-
-
-def test_the_config_file_holds_the_node_defaults():
-    params = yaml.safe_load(CONFIG_FILE.read_text())['trajectory_planner']['ros__parameters']
-    for name, (default, *_rest) in NODE_PARAMETERS.items():
-        assert params[name] == default, name
-    assert params['publish_unchanged'] is False and params['arm_file'] == ''
 
 
 def test_message_conversion_and_tool_path_decimation():

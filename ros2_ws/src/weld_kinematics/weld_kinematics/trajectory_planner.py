@@ -27,9 +27,12 @@ import math
 from typing import Callable
 
 import numpy as np
+from weld_node.parameters import ParameterSpec, double
 
 from weld_geometry.arm_model import ArmModel
 from weld_geometry.forward_kinematics import elbow_height, forward_position, within_limits
+from weld_kinematics.arc_set_points import (VOLTAGE_RANGE, WIRE_FEED_SPEED_RANGE,
+                                            set_point_problem)
 from weld_kinematics.errors import JointPathError, PlannerConfigError, PlanningError
 from weld_kinematics.kinematics import inverse_position
 
@@ -49,51 +52,38 @@ QUINTIC_PEAK_VELOCITY = 1.875
 QUINTIC_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
 
 
-@dataclasses.dataclass(frozen=True)
-class ParameterSpec:
-    """One planner setting: default, valid range and meaning (the node declares it from this)."""
-
-    default: float
-    low: float
-    high: float
-    unit: str
-    description: str
-
-
-#: Every planner setting. The node's ROS parameters, their descriptors and the config YAML are
-#: all made from (and tested against) this one table.
-PARAMETERS: dict[str, ParameterSpec] = {
-    'travel_speed': ParameterSpec(
-        0.008, 0.0005, 0.2, 'm/s',
-        'torch travel speed along the seam; a JointPath.travel_speed > 0 overrides it'),
-    'min_travel_speed': ParameterSpec(
-        0.001, 0.0001, 0.2, 'm/s',
-        'refuse the path when the joint limits allow only a slower travel speed than this'),
-    'sample_period': ParameterSpec(
-        0.01, 0.001, 0.1, 's', 'time between trajectory points'),
-    'arc_start_dwell': ParameterSpec(
-        0.5, 0.0, 10.0, 's', 'arc on, torch still at the seam start, before it travels'),
-    'crater_fill_dwell': ParameterSpec(
-        0.5, 0.0, 10.0, 's', 'arc on, torch still at the seam end, to fill the crater'),
-    'approach_height': ParameterSpec(
-        0.03, 0.005, 0.2, 'm', 'height above the seam start from which the torch descends '
-        'straight down'),
-    'retract_height': ParameterSpec(
-        0.03, 0.005, 0.2, 'm', 'height the torch lifts straight up from the seam end'),
-    'max_joint_step': ParameterSpec(
-        0.05, 0.001, 1.0, 'rad', 'largest joint change between neighbouring path points; more '
-        'is refused as an elbow branch flip or an IK failure'),
-    'linear_speed': ParameterSpec(
-        0.03, 0.001, 0.5, 'm/s', 'peak tool speed of the straight descent and lift (lowered '
-        'when a joint limit needs it)'),
-    'speed_ramp_time': ParameterSpec(
-        0.1, 0.0, 2.0, 's', 'time the torch takes to reach the travel speed at the weld start '
-        '(and to stop at the end); smoothstep speed, so the acceleration is continuous'),
-    'wire_feed_speed': ParameterSpec(
-        0.08, 0.0, 0.5, 'm/s', 'wire feed speed set-point during the weld'),
-    'voltage': ParameterSpec(
-        18.0, 0.0, 60.0, 'V', 'arc voltage set-point during the weld'),
-}
+#: Every planner setting, as entries of the trajectory_planner node's parameter table
+#: (weld_kinematics.node_parameters): PlannerConfig's defaults and checks, the node's ROS
+#: parameters, its --help and config/trajectory_planner.yaml all come from (or are tested
+#: against) these.
+PARAMETERS: dict[str, ParameterSpec] = {spec.name: spec for spec in (
+    double('travel_speed', 0.008, 'm/s', 0.0005, 0.2,
+           'torch travel speed along the seam; a JointPath.travel_speed > 0 overrides it'),
+    double('min_travel_speed', 0.001, 'm/s', 0.0001, 0.2,
+           'refuse the path when the joint limits allow only a slower travel speed than this'),
+    double('sample_period', 0.01, 's', 0.001, 0.1, 'time between trajectory points'),
+    double('arc_start_dwell', 0.5, 's', 0.0, 10.0,
+           'arc on, torch still at the seam start, before it travels'),
+    double('crater_fill_dwell', 0.5, 's', 0.0, 10.0,
+           'arc on, torch still at the seam end, to fill the crater'),
+    double('approach_height', 0.03, 'm', 0.005, 0.2,
+           'height above the seam start from which the torch descends straight down'),
+    double('retract_height', 0.03, 'm', 0.005, 0.2,
+           'height the torch lifts straight up from the seam end'),
+    double('max_joint_step', 0.05, 'rad', 0.001, 1.0,
+           'largest joint change between neighbouring path points; more is refused as an '
+           'elbow branch flip or an IK failure'),
+    double('linear_speed', 0.03, 'm/s', 0.001, 0.5,
+           'peak tool speed of the straight descent and lift (lowered when a joint limit '
+           'needs it)'),
+    double('speed_ramp_time', 0.1, 's', 0.0, 2.0,
+           'time the torch takes to reach the travel speed at the weld start (and to stop at '
+           'the end); smoothstep speed, so the acceleration is continuous'),
+    double('wire_feed_speed', 0.08, 'm/s', *WIRE_FEED_SPEED_RANGE,
+           'wire feed speed set-point during the weld (the driver accepts the same range)'),
+    double('voltage', 18.0, 'V', *VOLTAGE_RANGE,
+           'arc voltage set-point during the weld (the driver accepts the same range)'),
+)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,14 +105,9 @@ class PlannerConfig:
 
     def __post_init__(self):
         for name, spec in PARAMETERS.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):
-                raise PlannerConfigError(f'{name} = {value!r}: expected a finite number '
-                                         f'[{spec.unit}]')
-            if not spec.low <= value <= spec.high:
-                raise PlannerConfigError(f'{name} = {value!r} {spec.unit}: must be in '
-                                         f'[{spec.low}, {spec.high}] {spec.unit}')
+            problem = spec.problem(getattr(self, name))
+            if problem:
+                raise PlannerConfigError(problem)
 
     def replace(self, **changes) -> 'PlannerConfig':
         """A copy with some settings changed (validated)."""
@@ -418,8 +403,13 @@ def plan_weld(arm: ArmModel, q_path: np.ndarray, config: PlannerConfig | None = 
         velocity or acceleration limit needed it
     :raises JointPathError: the path itself is bad (index and value in the text)
     :raises PlanningError: the plan is impossible (unreachable approach, speed below minimum)
+        or its welding set-points are outside what the driver accepts (arc_set_points)
     """
     config = config or PlannerConfig()
+    # The driver's own rule, so that no published plan is one the driver refuses.
+    problem = set_point_problem(config.wire_feed_speed, config.voltage)
+    if problem:
+        raise PlanningError(problem)
     if not math.isfinite(travel_speed) or travel_speed < 0.0:
         raise PlanningError(f'travel_speed = {travel_speed!r} m/s: expected >= 0 (0 = default)')
     requested = travel_speed if travel_speed > 0.0 else config.travel_speed

@@ -20,49 +20,28 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from weld_msgs.msg import JointPath, WeldTrajectory
 from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, TOOL_PATH, TRAJECTORY, qos_for
+from weld_node.node_runner import declare_parameters, run_node
 
 from weld_geometry.arm_model import ArmModel, load_arm
 from weld_geometry.errors import GeometryError
 from weld_geometry.forward_kinematics import tool_quaternion
 from weld_kinematics.errors import KinematicsError, PlannerConfigError, PlanningError
+from weld_kinematics.node_parameters import TRAJECTORY_PLANNER
 from weld_kinematics.trajectory_planner import PARAMETERS, PlannerConfig, WeldPlan, plan_weld
 from weld_kinematics.trajectory_wire import encode_weld_trajectory
 
 NODE_NAME = 'trajectory_planner'
 #: Distinct refusal and speed-lowering texts remembered so each is logged once.
 MAX_REMEMBERED_REASONS = 1000
-
-#: Node-only parameters: name -> (default, low, high, unit, description).
-NODE_PARAMETERS = {
-    'republish_tolerance': (1e-4, 0.0, 0.1, 'rad',
-                            'a joint path within this of the last planned one (every angle) '
-                            'with the same settings is not planned or published again'),
-    'tool_path_spacing': (0.002, 0.0001, 0.1, 'm',
-                          'tool travel between the poses of /weld/planned_tool_path'),
-}
-
-
-def _descriptor(description: str, unit: str, low: float | None = None,
-                high: float | None = None, read_only: bool = False,
-                type_: int = ParameterType.PARAMETER_DOUBLE) -> ParameterDescriptor:
-    desc = ParameterDescriptor(type=type_, description=f'{description} [{unit}]'
-                               if unit else description, read_only=read_only)
-    if low is not None:
-        desc.floating_point_range = [FloatingPointRange(from_value=float(low),
-                                                        to_value=float(high), step=0.0)]
-    return desc
 
 
 def joint_path_to_array(msg: JointPath, arm: ArmModel) -> np.ndarray:
@@ -158,22 +137,13 @@ def plan_to_path(plan: WeldPlan, arm: ArmModel, header, spacing: float) -> Path:
 class TrajectoryPlannerNode(Node):
     """Plans a WeldTrajectory for each new JointPath."""
 
+    PARAMETERS = TRAJECTORY_PLANNER
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        for name, spec in PARAMETERS.items():
-            self.declare_parameter(name, float(spec.default),
-                                   _descriptor(spec.description, spec.unit, spec.low, spec.high))
-        for name, (default, low, high, unit, text) in NODE_PARAMETERS.items():
-            self.declare_parameter(name, float(default), _descriptor(text, unit, low, high))
-        self.declare_parameter('publish_unchanged', False, _descriptor(
-            'plan and publish every JointPath, also one equal to the last (e.g. to measure '
-            'latency per camera frame)', '', type_=ParameterType.PARAMETER_BOOL))
-        self.declare_parameter('arm_file', '', _descriptor(
-            "arm description YAML; '' = $WELD_ARM_FILE or weld_kinematics/config/arm.yaml",
-            'path', read_only=True, type_=ParameterType.PARAMETER_STRING))
-        arm_file = self.get_parameter('arm_file').value
-        self.arm = load_arm(arm_file or None)
-        self.config = PlannerConfig(**{n: self.get_parameter(n).value for n in PARAMETERS})
+        values = declare_parameters(self, self.PARAMETERS)
+        self.arm = load_arm(values['arm_file'] or None)
+        self.config = PlannerConfig(**{n: values[n] for n in PARAMETERS})
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._trajectory_pub = self.create_publisher(WeldTrajectory, TRAJECTORY,
@@ -281,42 +251,8 @@ class TrajectoryPlannerNode(Node):
         self._diag_pub.publish(diag)
 
 
-def usage() -> str:
-    """The --help text: what the node does and its parameters."""
-    lines = [f'usage: {NODE_NAME} [--ros-args --params-file config/trajectory_planner.yaml '
-             '-p name:=value ...]', '', __doc__.strip(), '', 'parameters:']
-    for name, spec in PARAMETERS.items():
-        lines.append(f'  {name} [{spec.unit}] default {spec.default}, '
-                     f'{spec.low}..{spec.high}: {spec.description}')
-    for name, (default, low, high, unit, text) in NODE_PARAMETERS.items():
-        lines.append(f'  {name} [{unit}] default {default}, {low}..{high}: {text}')
-    lines.append('  publish_unchanged [bool] default false: plan and publish every JointPath')
-    lines.append("  arm_file [path] default '': the arm file; '' = $WELD_ARM_FILE or the "
-                 'installed config/arm.yaml (read only)')
-    return '\n'.join(lines)
-
-
 def main(args: list[str] | None = None) -> int:
-    argv = sys.argv if args is None else args
-    user_args = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
-    if '-h' in user_args or '--help' in user_args:
-        print(usage())
-        return 0
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = TrajectoryPlannerNode()
-        rclpy.spin(node)
-    except (KinematicsError, GeometryError) as exc:
-        print(f'{NODE_NAME}: {exc}', file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(TrajectoryPlannerNode, args, fatal_errors=(KinematicsError, GeometryError))
 
 
 if __name__ == '__main__':
