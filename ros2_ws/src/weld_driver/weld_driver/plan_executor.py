@@ -21,6 +21,7 @@ import math
 import threading
 
 import numpy as np
+from weld_kinematics.arc_set_points import set_point_problem
 
 from weld_driver.errors import PlanError
 
@@ -88,7 +89,7 @@ def validate_plan(plan: Plan, arm, velocity_tolerance: float = 0.05) -> str:
     Checks: at least 2 points, finite values, times increasing from >= 0, positions inside the
     arm's joint limits, velocities (given and between points) within max_velocity
     (1 + velocity_tolerance), 0 <= arc_on <= weld_start < weld_end <= arc_off <= duration,
-    positive wire feed speed and voltage.
+    wire feed speed and voltage in the ranges of weld_kinematics.arc_set_points.
     """
     n = len(plan.times)
     if n < 2:
@@ -132,10 +133,7 @@ def validate_plan(plan: Plan, arm, velocity_tolerance: float = 0.05) -> str:
         return (f'arc_on_time {plan.arc_on_time}, weld_start_time {plan.weld_start_time}, '
                 f'weld_end_time {plan.weld_end_time}, arc_off_time {plan.arc_off_time}: need '
                 f'0 <= arc_on <= weld_start < weld_end <= arc_off <= duration {plan.duration}')
-    if not (plan.wire_feed_speed > 0 and plan.voltage > 0):
-        return (f'wire_feed_speed {plan.wire_feed_speed} m/s and voltage {plan.voltage} V must '
-                'be positive')
-    return ''
+    return set_point_problem(plan.wire_feed_speed, plan.voltage)   # the planner's rule too
 
 
 def _quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

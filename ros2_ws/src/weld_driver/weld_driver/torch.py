@@ -31,6 +31,8 @@ import os
 import threading
 import time
 
+from weld_kinematics.arc_set_points import set_point_problem
+
 from weld_driver.errors import TorchError
 
 IDLE, PREFLOW, ARC_ON, POSTFLOW, FAULT = 'IDLE', 'PREFLOW', 'ARC_ON', 'POSTFLOW', 'FAULT'
@@ -41,9 +43,6 @@ GAS_RELAY = 2
 RELAY_BAUD = 9600
 RELAY_REFRESH_PERIOD = 0.02    # [s] a closed relay's command is re-sent this often
 RELAY_REFRESH_TIMEOUT = 0.06   # [s] relay_guard opens every relay after this long unrefreshed
-
-MAX_WIRE_FEED_SPEED = 0.5    # [m/s] (30 m/min: above any MIG wire feeder)
-MAX_VOLTAGE = 50.0           # [V]
 
 
 def relay_command(relay: int, on: bool) -> bytes:
@@ -199,12 +198,13 @@ class SimRelayBackend:
 
 
 def check_set_points(wire_feed_speed: float, voltage: float) -> None:
-    """TorchError naming the value when wire feed speed [m/s] or voltage [V] is out of range."""
-    if not 0.0 < wire_feed_speed <= MAX_WIRE_FEED_SPEED:
-        raise TorchError(f'wire_feed_speed {wire_feed_speed} m/s: expected 0 < v <= '
-                         f'{MAX_WIRE_FEED_SPEED}')
-    if not 0.0 < voltage <= MAX_VOLTAGE:
-        raise TorchError(f'voltage {voltage} V: expected 0 < V <= {MAX_VOLTAGE}')
+    """TorchError naming the value when wire feed speed [m/s] or voltage [V] is out of range.
+
+    The rule is weld_kinematics.arc_set_points, the one the planner applies to every plan.
+    """
+    problem = set_point_problem(wire_feed_speed, voltage)
+    if problem:
+        raise TorchError(problem)
 
 
 @dataclasses.dataclass(frozen=True)
