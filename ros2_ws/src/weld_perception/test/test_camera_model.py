@@ -171,3 +171,19 @@ def test_a_principal_point_in_the_corner_is_refused_at_load(tmp_path):
     path.write_text(_calibration_text(cam))
     with pytest.raises(CameraModelError, match=r'corner.yaml: principal point \(5.0, 5.0\)'):
         load_calibration(path)
+
+
+def test_camera_info_message_and_yaml_come_from_one_layout():
+    from sensor_msgs.msg import CameraInfo
+    from weld_perception.camera_model import camera_info_layout, fill_camera_info_msg
+    cam = load_camera_model()
+    msg = fill_camera_info_msg(CameraInfo(), cam, 'camera_optical_frame')
+    info = cam.camera_info_dict()
+    assert info == camera_info_layout(cam.width, cam.height, cam.camera_matrix, cam.distortion,
+                                      cam.camera_name)
+    assert (msg.width, msg.height) == (cam.width, cam.height)
+    assert msg.header.frame_id == 'camera_optical_frame' and msg.distortion_model == 'plumb_bob'
+    assert np.allclose(np.reshape(msg.k, (3, 3)), cam.camera_matrix)
+    assert np.allclose(msg.d, cam.distortion) and np.allclose(np.reshape(msg.r, (3, 3)), np.eye(3))
+    assert np.allclose(np.reshape(msg.p, (3, 4)), np.hstack([cam.camera_matrix, np.zeros((3, 1))]))
+    assert list(msg.k) == info['camera_matrix']['data']

@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 import yaml
 
-from weld_perception.camera_model import CameraModel
+from weld_perception.camera_model import CameraModel, camera_info_layout
 from weld_perception.errors import CalibrationError
 
 
@@ -368,23 +368,6 @@ def calibrate_checkerboard(images: Sequence[np.ndarray], inner_corners: tuple[in
                             outlier_rule=rule)
 
 
-def camera_info_dict(width: int, height: int, camera_matrix: np.ndarray,
-                     distortion: np.ndarray, camera_name: str = 'camera') -> dict:
-    """The ROS camera_info YAML layout (as camera_calibration writes it) of intrinsics."""
-    k = np.asarray(camera_matrix, dtype=float).reshape(3, 3)
-    p = np.hstack([k, np.zeros((3, 1))])
-    return {
-        'image_width': int(width), 'image_height': int(height),
-        'camera_name': str(camera_name),
-        'camera_matrix': {'rows': 3, 'cols': 3, 'data': k.ravel().tolist()},
-        'distortion_model': 'plumb_bob',
-        'distortion_coefficients': {'rows': 1, 'cols': 5,
-                                    'data': np.asarray(distortion, float).ravel()[:5].tolist()},
-        'rectification_matrix': {'rows': 3, 'cols': 3, 'data': np.eye(3).ravel().tolist()},
-        'projection_matrix': {'rows': 3, 'cols': 4, 'data': p.ravel().tolist()},
-    }
-
-
 def calibration_report(result: IntrinsicsResult) -> dict:
     """The per-view record of a checkerboard calibration (plain types, for YAML and JSON)."""
     return {'rms_px': round(result.rms_px, 4), 'views_used': result.views_used,
@@ -401,8 +384,8 @@ def write_camera_info(path: str | os.PathLike, result: IntrinsicsResult,
     camera_info ignore the extra key, as they do ``extrinsics``) and the header comment.
     """
     path = pathlib.Path(path)
-    data = camera_info_dict(result.width, result.height, result.camera_matrix,
-                            result.distortion, camera_name)
+    data = camera_info_layout(result.width, result.height, result.camera_matrix,
+                              result.distortion, camera_name)
     data['checkerboard_calibration'] = calibration_report(result)
     dropped = ', '.join(result.dropped_names) or 'none'
     path.write_text(f'# checkerboard calibration: {result.views_used} views, RMS reprojection '

@@ -97,19 +97,43 @@ class CameraModel:
         return self.translation + rays * scale[:, None]
 
     def camera_info_dict(self) -> dict:
-        """The intrinsics in the ROS camera_info YAML layout."""
-        k = self.camera_matrix
-        p = np.hstack([k, np.zeros((3, 1))])
-        return {
-            'image_width': self.width, 'image_height': self.height,
-            'camera_name': self.camera_name,
-            'camera_matrix': {'rows': 3, 'cols': 3, 'data': k.ravel().tolist()},
-            'distortion_model': 'plumb_bob',
-            'distortion_coefficients': {'rows': 1, 'cols': 5,
-                                        'data': self.distortion.ravel().tolist()},
-            'rectification_matrix': {'rows': 3, 'cols': 3, 'data': np.eye(3).ravel().tolist()},
-            'projection_matrix': {'rows': 3, 'cols': 4, 'data': p.ravel().tolist()},
-        }
+        """The intrinsics in the ROS camera_info YAML layout (camera_info_layout)."""
+        return camera_info_layout(self.width, self.height, self.camera_matrix, self.distortion,
+                                  self.camera_name)
+
+
+def camera_info_layout(width: int, height: int, camera_matrix: np.ndarray,
+                       distortion: np.ndarray, camera_name: str = 'camera') -> dict:
+    """Intrinsics in the ROS camera_info YAML layout, as camera_calibration writes it: plumb_bob,
+    no rectification (R = I), P = [K | 0]. The one source of camera_info content: the YAML files
+    and the sensor_msgs/CameraInfo messages (fill_camera_info_msg) are made from it."""
+    k = np.asarray(camera_matrix, dtype=float).reshape(3, 3)
+    p = np.hstack([k, np.zeros((3, 1))])
+    return {
+        'image_width': int(width), 'image_height': int(height),
+        'camera_name': str(camera_name),
+        'camera_matrix': {'rows': 3, 'cols': 3, 'data': k.ravel().tolist()},
+        'distortion_model': 'plumb_bob',
+        'distortion_coefficients': {'rows': 1, 'cols': 5,
+                                    'data': np.asarray(distortion, float).ravel()[:5].tolist()},
+        'rectification_matrix': {'rows': 3, 'cols': 3, 'data': np.eye(3).ravel().tolist()},
+        'projection_matrix': {'rows': 3, 'cols': 4, 'data': p.ravel().tolist()},
+    }
+
+
+def fill_camera_info_msg(msg, camera: CameraModel, frame_id: str):
+    """Fill a sensor_msgs/CameraInfo (by duck typing: no ROS import here) with a camera's
+    intrinsics (camera_info_layout) and header.frame_id; the stamp is the caller's. Returns msg.
+    """
+    info = camera.camera_info_dict()
+    msg.header.frame_id = frame_id
+    msg.width, msg.height = info['image_width'], info['image_height']
+    msg.distortion_model = info['distortion_model']
+    msg.d = info['distortion_coefficients']['data']
+    msg.k = info['camera_matrix']['data']
+    msg.r = info['rectification_matrix']['data']
+    msg.p = info['projection_matrix']['data']
+    return msg
 
 
 PRINCIPAL_POINT_MAX_OFFSET = 0.25   # [1] of the width / height: |cx - w/2| and |cy - h/2| limit

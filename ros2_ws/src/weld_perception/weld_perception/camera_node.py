@@ -28,24 +28,15 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from weld_msgs.qos import CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, qos_for
 from weld_node.node_runner import declare_parameters, run_node
 
-from weld_perception.camera_model import (CameraModelError, fit_camera_to_image,
-                                          load_camera_model)
+from weld_perception.camera_model import (CameraModelError, fill_camera_info_msg,
+                                          fit_camera_to_image, load_camera_model)
 from weld_perception.image_conversion import fill_compressed_msg, fill_image_msg
 from weld_perception.node_parameters import CAMERA_NODE
 
 
 def camera_info_msg(model, frame_id: str) -> CameraInfo:
-    """sensor_msgs/CameraInfo of a CameraModel (plumb_bob, no rectification)."""
-    msg = CameraInfo()
-    msg.header.frame_id = frame_id
-    msg.width, msg.height = int(model.width), int(model.height)
-    msg.distortion_model = 'plumb_bob'
-    msg.d = [float(v) for v in model.distortion]
-    msg.k = [float(v) for v in np.asarray(model.camera_matrix).ravel()]
-    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    p = np.hstack([model.camera_matrix, np.zeros((3, 1))])
-    msg.p = [float(v) for v in p.ravel()]
-    return msg
+    """sensor_msgs/CameraInfo of a CameraModel (camera_model.fill_camera_info_msg)."""
+    return fill_camera_info_msg(CameraInfo(), model, frame_id)
 
 
 def open_source(source: str) -> cv2.VideoCapture:

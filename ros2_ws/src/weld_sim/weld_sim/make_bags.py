@@ -22,7 +22,7 @@ import sys
 from typing import Callable
 
 from weld_sim import scene_renderer
-from weld_perception.camera_model import CameraModel, load_camera_model
+from weld_perception.camera_model import CameraModel, fill_camera_info_msg, load_camera_model
 
 T0_NS = 1_765_700_000 * 1_000_000_000        # [ns] first frame's stamp
 LOG_DELAY_NS = 2_000_000                      # [ns] stamp -> receive time
@@ -69,18 +69,10 @@ def _time_msg(ns: int):
 
 
 def camera_info_msg(camera: CameraModel, stamp_ns_: int):
-    """sensor_msgs/CameraInfo of the calibrated camera (camera_model.camera_info_dict)."""
+    """sensor_msgs/CameraInfo of the calibrated camera (camera_model.fill_camera_info_msg)."""
     from sensor_msgs.msg import CameraInfo
-    info = camera.camera_info_dict()
-    msg = CameraInfo()
+    msg = fill_camera_info_msg(CameraInfo(), camera, CAMERA_FRAME)
     msg.header.stamp = _time_msg(stamp_ns_)
-    msg.header.frame_id = CAMERA_FRAME
-    msg.width, msg.height = int(info['image_width']), int(info['image_height'])
-    msg.distortion_model = info['distortion_model']
-    msg.d = [float(v) for v in info['distortion_coefficients']['data']]
-    msg.k = [float(v) for v in info['camera_matrix']['data']]
-    msg.r = [float(v) for v in info['rectification_matrix']['data']]
-    msg.p = [float(v) for v in info['projection_matrix']['data']]
     return msg
 
 
