@@ -8,8 +8,10 @@ detector, a full search on the same frame (cold) and the straight implementation
 sequence (PaperPipeline) are timed (median of --repeat runs, wall clock and process CPU time,
 one OpenCV thread: one core), and scored against the exact ground truth on the plate in
 base_link (seam_metrics: centreline error across the joint, end-point error). Then every frame
-of the recorded bags in bags/ (JPEG) is scored the same way (bag_* keys). The last line is one
-JSON object.
+of the recorded bags in bags/ (JPEG) is scored the same way (bag_* keys), and both detectors
+are scored on the labelled real photographs in ../shared/real_seams beside the repository when
+it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise). The last line is
+one JSON object.
 
   tools/env.sh python bench/perception.py [--frames 4] [--repeat 5]
 """
@@ -103,6 +105,57 @@ def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
     return out
 
 
+def line_error_px(endpoints: np.ndarray, label: list) -> tuple[float, float]:
+    """Largest distance [px] of the two labelled points from the detected line, and the angle
+    between them [deg] (the rule of ../shared/real_seams/score.py)."""
+    x1, y1, x2, y2 = (float(v) for v in endpoints)
+    n = max(float(np.hypot(x2 - x1, y2 - y1)), 1e-9)
+    dist = max(abs((x2 - x1) * (y1 - py) - (x1 - px) * (y2 - y1)) / n
+               for px, py in ((label[0], label[1]), (label[2], label[3])))
+    ang = np.degrees(np.arctan2(y2 - y1, x2 - x1) - np.arctan2(label[3] - label[1],
+                                                                label[2] - label[0]))
+    return dist, float(abs((ang + 90.0) % 180.0 - 90.0))
+
+
+def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
+    """Both detectors on the labelled real photographs (../shared/real_seams, not in the repo):
+    a positive is detected when both labelled points are within 5 px (at a 1280 px long side)
+    of the detected line and the direction within 5 deg; a false seam is one found on a
+    negative. Median error over the positives found; the confident answers' precision."""
+    labels_file = real_dir / 'labels.json'
+    if not labels_file.is_file():
+        return {'real_set': 'absent'}
+    labels = json.loads(labels_file.read_text())['images']
+    out = {'real_set': str(real_dir.resolve()), 'real_images': len(labels)}
+    for key, det in (('real', detector), ('paper_real', paper)):
+        ok, errors, false_seams, confident, times = 0, [], 0, [], []
+        for lab in labels:
+            image = cv2.imread(str(real_dir / lab['file']), cv2.IMREAD_COLOR)
+            result, wall, _ = timed(lambda: det.detect(image), 1)
+            times.append(wall)
+            if not lab['seam_present']:
+                false_seams += int(result.found)
+                continue
+            right = False
+            if result.found:
+                dist, dang = line_error_px(result.endpoints_px, lab['line_px'])
+                errors.append(dist)
+                right = dist <= 5.0 * max(image.shape[:2]) / 1280.0 and dang <= 5.0
+                ok += right
+                if result.confidence >= 0.5:
+                    confident.append(right)
+        positives = sum(lab['seam_present'] for lab in labels)
+        out[f'{key}_detection_rate'] = round(ok / positives, 4) if positives else None
+        out[f'{key}_median_error_px'] = round(statistics.median(errors), 2) if errors else None
+        out[f'{key}_false_seams'] = false_seams
+        out[f'{key}_ms_median'] = round(statistics.median(times) * 1e3, 2)
+        if key == 'real':
+            out['real_positives'] = positives
+            out['real_confident_precision'] = round(float(np.mean(confident)), 4) \
+                if confident else None
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--frames', type=int, default=4, help='frames per scene')
@@ -110,6 +163,10 @@ def main() -> None:
     parser.add_argument('--bags', default=str(pathlib.Path(__file__).resolve().parent.parent
                                               / 'bags'),
                         help="folder of the recorded bags to score too ('' to skip)")
+    parser.add_argument('--real', default=str(pathlib.Path(__file__).resolve().parent.parent
+                                              / '..' / 'shared' / 'real_seams'),
+                        help='folder of the labelled real photographs (labels.json); '
+                             "'real_set': 'absent' in the JSON when it is not there")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     camera = load_camera_model()
@@ -210,6 +267,7 @@ def main() -> None:
         'paper_false_seams': sum(r['paper_found'] for r in negatives),
         **(bag_scores(pathlib.Path(args.bags), camera, detector)
            if args.bags and pathlib.Path(args.bags).is_dir() else {}),
+        **real_scores(pathlib.Path(args.real), detector, paper),
         'threads': 1,
         'note': 'shared 2-core machine with other jobs running: timings are noisy',
     }

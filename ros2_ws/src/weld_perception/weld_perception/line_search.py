@@ -47,6 +47,7 @@ _ALONG = 3                 # [work px] each profile averages 2 * _ALONG + 1 para
 _SPREAD_DEG = 2            # [deg] a pixel votes for lines within this of its own direction
 _PEAKS_PER_SCALE = 6       # Hough peaks verified per scale
 _MAX_VOTERS = 30000        # strongest evidence pixels that vote
+_VERIFIED = 5              # best screened proposals that are verified and refitted
 
 
 @dataclasses.dataclass
@@ -89,31 +90,39 @@ def log_image(gray: np.ndarray) -> np.ndarray:
     return np.log(gray.astype(np.float32) + _LOG_OFFSET)
 
 
-def valley_evidence(logi: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
-    """Strength [log] and normal angle [rad] of dark lines at one scale sigma [px].
+def valley_evidence(logi: np.ndarray, sigma: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Strength [log] of dark lines at one scale sigma [px], and what gives their direction.
 
     Strength is sigma^2 times the Hessian's large eigenvalue (positive across a valley) less
-    the other's magnitude, so blobs (holes, glare) and flat shading score low.
+    1.5 x the other's magnitude, so blobs (holes, glare) and flat shading score low. The
+    normal across the valley is at 0.5 atan2(2 dxy, dxx - dyy), computed by ``hough_peaks``
+    only where it is needed: (strength, dxx - dyy, 2 dxy).
     """
     b = cv2.GaussianBlur(logi, (0, 0), sigma)
-    dxx = cv2.Sobel(b, cv2.CV_32F, 2, 0, ksize=3) * 0.25    # ksize 3 second derivative x 4
-    dyy = cv2.Sobel(b, cv2.CV_32F, 0, 2, ksize=3) * 0.25
-    dxy = cv2.Sobel(b, cv2.CV_32F, 1, 1, ksize=3) * 0.25
-    half_trace = 0.5 * (dxx + dyy)
-    disc = cv2.magnitude(0.5 * (dxx - dyy), dxy)
-    large, small = half_trace + disc, half_trace - disc
-    strength = (sigma * sigma) * np.maximum(large - 1.5 * np.abs(small), 0.0)
-    normal_angle = 0.5 * np.arctan2(2.0 * dxy, dxx - dyy)   # direction across the valley
-    return strength, normal_angle
+    # ksize 3 second derivatives are 4 x the Hessian; the factor is folded into the strength
+    dxx = cv2.Sobel(b, cv2.CV_32F, 2, 0, ksize=3)
+    dyy = cv2.Sobel(b, cv2.CV_32F, 0, 2, ksize=3)
+    dxy2 = cv2.Sobel(b, cv2.CV_32F, 1, 1, ksize=3) * 2.0
+    diff = dxx - dyy
+    disc = cv2.magnitude(diff, dxy2)                       # 2 x (large - small)
+    trace = dxx + dyy                                      # large + small
+    large, small = trace + disc, trace - disc              # 2 x each
+    np.abs(small, out=small)
+    large -= 1.5 * small
+    np.maximum(large, 0.0, out=large)
+    large *= sigma * sigma / 8.0
+    return large, diff, dxy2
 
 
-def hough_peaks(strength: np.ndarray, normal_angle: np.ndarray, threshold: float,
+def hough_peaks(evidence: tuple[np.ndarray, np.ndarray, np.ndarray], threshold: float,
                 count: int) -> list[tuple[float, float]]:
     """The count strongest lines (theta [rad], rho [px]) of the oriented evidence.
 
     Line: u cos(theta) + v sin(theta) = rho. Each pixel votes with its strength for the lines
     within _SPREAD_DEG of its own normal direction only (a tapered vote), 1 deg x 1 px bins.
     """
+    strength, diff, dxy2 = evidence
     h, w = strength.shape
     vs, us = np.nonzero(strength > threshold)
     if len(vs) == 0:
@@ -125,17 +134,17 @@ def hough_peaks(strength: np.ndarray, normal_angle: np.ndarray, threshold: float
     n_theta = 180
     diag = math.hypot(h, w)
     n_rho = int(2 * diag) + 2
-    acc = np.zeros(n_theta * n_rho)
-    t_bin = np.round((normal_angle[vs, us] % np.pi) / np.pi * n_theta).astype(int)
-    uf, vf = us.astype(np.float64), vs.astype(np.float64)
-    for d in range(-_SPREAD_DEG, _SPREAD_DEG + 1):
-        t = (t_bin + d) % n_theta
-        theta = t * (np.pi / n_theta)
-        r = np.round(uf * np.cos(theta) + vf * np.sin(theta) + diag).astype(int)
-        acc += np.bincount(t * n_rho + r, weights=weights * (1.0 - abs(d) / (_SPREAD_DEG + 1)),
-                           minlength=n_theta * n_rho)
+    normal_angle = 0.5 * np.arctan2(dxy2[vs, us], diff[vs, us])
+    t_bin = np.round((normal_angle % np.pi) * (n_theta / np.pi)).astype(np.int64)
+    table = np.arange(n_theta) * (np.pi / n_theta)
+    cos_t, sin_t = np.cos(table), np.sin(table)
+    spreads = np.arange(-_SPREAD_DEG, _SPREAD_DEG + 1)
+    t = (t_bin[None, :] + spreads[:, None]) % n_theta                  # (S, P)
+    r = np.round(us[None, :] * cos_t[t] + vs[None, :] * sin_t[t] + diag).astype(np.int64)
+    taper = 1.0 - np.abs(spreads) / (_SPREAD_DEG + 1.0)
+    acc = np.bincount((t * n_rho + r).ravel(), weights=(taper[:, None] * weights).ravel(),
+                      minlength=n_theta * n_rho)
     acc = cv2.GaussianBlur(acc.reshape(n_theta, n_rho).astype(np.float32), (5, 3), 0)
-    # theta wraps around with rho negated; peaks at the seam are found on either side
     local_max = acc >= cv2.dilate(acc, np.ones((9, 9), np.uint8))
     peaks = np.argwhere(local_max & (acc > 0))
     values = acc[peaks[:, 0], peaks[:, 1]]
@@ -300,17 +309,40 @@ class LineSearch:
     def _inside(self, p: np.ndarray) -> bool:
         return 2.0 <= p[0] <= self.w - 3.0 and 2.0 <= p[1] <= self.h - 3.0
 
+    def screen(self, point: np.ndarray, direction: np.ndarray, sigma: float) -> float:
+        """Quick evidence of a proposed line: confirmed length x median depth, from profiles
+        at twice the verification spacing along the whole line [work px x log]."""
+        seg = clip_to_image(point, direction, self.w, self.h, 2.0)
+        if seg is None:
+            return 0.0
+        step, self.step = self.step, 2.0 * self.step
+        try:
+            _, _, depth, side_diff, _, _, flanks = self.profiles(seg[0], seg[1], sigma)
+        finally:
+            self.step = step
+        ok = self.confirms(depth, side_diff, flanks)
+        return float(ok.sum() * 2.0 * step * np.median(depth[ok])) if ok.sum() >= 3 else 0.0
+
     def candidates(self) -> list[_Candidate]:
-        """Verified, distinct candidate lines, best evidence first."""
-        out = []
+        """Verified, distinct candidate lines, best evidence first.
+
+        Every Hough peak is screened (profiles at twice the spacing); the _VERIFIED best are
+        verified and refitted."""
+        proposals = []
         for sigma in self.cfg.line_sigmas:
-            strength, normal_angle = valley_evidence(self.logi, sigma)
-            for theta, rho in hough_peaks(strength, normal_angle, self.cfg.line_evidence,
-                                          _PEAKS_PER_SCALE):
+            evidence = valley_evidence(self.logi, sigma)
+            for theta, rho in hough_peaks(evidence, self.cfg.line_evidence, _PEAKS_PER_SCALE):
                 normal = np.array([math.cos(theta), math.sin(theta)])
-                cand = self.verify(rho * normal, np.array([-normal[1], normal[0]]), sigma)
-                if cand is not None:
-                    out.append(cand)
+                point, direction = rho * normal, np.array([-normal[1], normal[0]])
+                quick = self.screen(point, direction, sigma)
+                if quick > 0:
+                    proposals.append((quick, point, direction, sigma))
+        proposals.sort(key=lambda p: -p[0])
+        out = []
+        for _, point, direction, sigma in proposals[:_VERIFIED]:
+            cand = self.verify(point, direction, sigma)
+            if cand is not None:
+                out.append(cand)
         out.sort(key=lambda c: -c.score)
         distinct = []
         for cand in out:
