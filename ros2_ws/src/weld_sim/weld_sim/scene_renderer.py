@@ -35,8 +35,12 @@ import cv2
 import numpy as np
 
 from weld_geometry.arm_model import default_arm_file, load_arm
-from weld_msgs.msg import SeamPath
 from weld_perception.camera_model import CameraModel, load_camera_model
+# The SeamPath codes (weld_msgs/msg/SeamPath.msg, generated), named once in seam_result.
+from weld_perception.seam_result import (JOINT_BUTT, JOINT_T, JOINT_UNKNOWN,  # noqa: F401
+                                         ORIENTATION_CURVED, ORIENTATION_HORIZONTAL,
+                                         ORIENTATION_OBLIQUE, ORIENTATION_UNKNOWN,
+                                         ORIENTATION_VERTICAL, classify_orientation)
 from weld_sim.errors import SceneError
 
 LAYOUTS = ('horizontal', 'vertical', 'oblique', 't_joint', 'curved', 'no_joint', 'empty_table')
@@ -44,16 +48,6 @@ LAYOUTS = ('horizontal', 'vertical', 'oblique', 't_joint', 'curved', 'no_joint',
 GAP_RANGE_M = (0.3e-3, 3.0e-3)
 SEAM_LENGTH_RANGE_M = (0.100, 0.200)
 IMAGE_MARGIN_PX = 16.0          # seam ends must lie at least this far inside the image
-
-# The SeamPath constants (weld_msgs/msg/SeamPath.msg, generated; no rclpy needed).
-ORIENTATION_UNKNOWN = SeamPath.ORIENTATION_UNKNOWN
-ORIENTATION_HORIZONTAL = SeamPath.ORIENTATION_HORIZONTAL
-ORIENTATION_VERTICAL = SeamPath.ORIENTATION_VERTICAL
-ORIENTATION_OBLIQUE = SeamPath.ORIENTATION_OBLIQUE
-ORIENTATION_CURVED = SeamPath.ORIENTATION_CURVED
-JOINT_UNKNOWN = SeamPath.JOINT_UNKNOWN
-JOINT_BUTT = SeamPath.JOINT_BUTT
-JOINT_T = SeamPath.JOINT_T
 
 N_SEAM_POINTS = 41              # ground-truth polyline samples, start to end
 
@@ -493,14 +487,8 @@ def _orientation(spec: SceneSpec, seam_px: np.ndarray) -> int:
         return ORIENTATION_UNKNOWN
     if spec.bulge_m != 0.0:
         return ORIENTATION_CURVED
-    du, dv = seam_px[-1] - seam_px[0]
-    angle = abs(math.degrees(math.atan2(dv, du))) % 180.0
-    angle = min(angle, 180.0 - angle)                  # 0..90 from the u axis
-    if angle <= 10.0:
-        return ORIENTATION_HORIZONTAL
-    if angle >= 80.0:
-        return ORIENTATION_VERTICAL
-    return ORIENTATION_OBLIQUE
+    # by the chord: lens distortion bends a straight seam's image, it stays a straight seam
+    return classify_orientation(seam_px[[0, -1]])
 
 
 def _check_in_image(spec: SceneSpec, camera: CameraModel, seam_px: np.ndarray) -> None:
