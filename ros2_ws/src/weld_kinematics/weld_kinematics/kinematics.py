@@ -1,16 +1,9 @@
-"""Forward and inverse kinematics of the 3-DOF weld arm, vectorised over points.
+"""Inverse kinematics and the Jacobian of the 3-DOF weld arm, vectorised over points.
 
-The arm of AL-Karkhi et al. 2022: base yaw theta1 about z, shoulder theta2 and elbow theta3
-about horizontal axes, standard DH parameters (eq. 16-20):
-
-    link  theta    d    a    alpha
-    1     theta1   d1   0    pi/2
-    2     theta2   0    a2   0
-    3     theta3   0    a3   0
-
-so that with r = a2 cos theta2 + a3 cos(theta2 + theta3):
-
-    x = cos theta1 * r,  y = sin theta1 * r,  z = d1 + a2 sin theta2 + a3 sin(theta2 + theta3).
+The arm, its DH parameters and its forward kinematics (x = cos theta1 * r, y = sin theta1 * r,
+z = d1 + a2 sin theta2 + a3 sin(theta2 + theta3), r = a2 cos theta2 + a3 cos(theta2 + theta3))
+are weld_geometry's (arm_model, forward_kinematics), shared with the driver, the ANFIS and the
+report; this module holds what only planning needs.
 
 Inverse kinematics (closed form). With rho = sqrt(x^2 + y^2) and h = z - d1:
 
@@ -23,9 +16,6 @@ The paper's printed eq. 22 swaps the arguments of the second atan2 (it writes
 atan2(a2 + a3 cos theta3, a3 sin theta3)), which is the complement of the right angle and puts
 the tip off target by up to the full reach; test_kinematics checks the form above by FK.
 
-The forward kinematics (FK, tool pose and orientation, elbow height, joint limits, reach) are
-weld_geometry.forward_kinematics, shared with the driver, the ANFIS and the report; this module
-holds what only planning needs: the inverse kinematics and the Jacobian.
 Shapes: q is (..., 3) [rad], p is (..., 3) [m] in base_link. Pure numpy, no rclpy.
 """
 
