@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from weld_perception.seam_result import SeamResult, no_seam
-from weld_perception.temporal_filter import TemporalFilter, resample_polyline
+from weld_geometry.polyline import resample_by_count
+
+from weld_perception.temporal_filter import TemporalFilter
 
 
 def seam(offset=0.0, rng=None):
@@ -59,7 +61,7 @@ def test_reversed_detection_is_aligned():
 
 
 def test_resample_and_bad_settings():
-    pts = resample_polyline(np.array([[0.0, 0.0], [10.0, 0.0]]), 11)
+    pts = resample_by_count(np.array([[0.0, 0.0], [10.0, 0.0]]), 11)
     assert np.allclose(pts[:, 0], np.arange(11))
     with pytest.raises(ValueError, match='window 0'):
         TemporalFilter(window=0)

@@ -5,7 +5,9 @@ variant and /camera/camera_info, all with sensor-data QoS. Callbacks only keep t
 a worker thread takes it, so a slow frame never builds a backlog (older frames are dropped and
 counted). Per processed frame it publishes /weld/seam_path (found or not, stamped with the
 image's stamp, frame base_link), /weld/seam_image when someone listens, and /diagnostics once a
-second. The detection itself lives in seam_detector / temporal_filter (pure modules).
+second. The detection itself lives in seam_detector, and the policy over frames (search,
+track, re-detect, temporal filter) in seam_stream, the one the CLI and the benchmark run too
+(pure modules).
 
 No weld on a camera that does not fit the images: when the calibration file cannot be loaded,
 when the intrinsics do not fit the image (camera_model.fit_camera_to_image: same size or an
@@ -39,7 +41,7 @@ from weld_perception.image_conversion import (compressed_to_array, fill_image_ms
 from weld_perception.node_parameters import DETECTOR_FIELDS, SEAM_DETECTOR
 from weld_perception.overlay import draw_overlay
 from weld_perception.seam_detector import DetectorConfig, SeamDetector, seam_in_base
-from weld_perception.temporal_filter import TemporalFilter
+from weld_perception.seam_stream import SeamStream
 
 
 class SeamDetectorNode(Node):
@@ -70,9 +72,9 @@ class SeamDetectorNode(Node):
         self.camera = self.base_camera
         self._refusal = ''            # why the last frame was not processed
         self.detector = SeamDetector(DetectorConfig(**{n: p[n] for n in DETECTOR_FIELDS}))
-        self.filter = TemporalFilter(window=p['temporal_window'], outlier_px=p['outlier_px'],
-                                     hold_frames=p['hold_frames'],
-                                     metres_per_px=self._px_to_base)
+        self.stream = SeamStream(self.detector, redetect_period=p['redetect_period'],
+                                 window=p['temporal_window'], outlier_px=p['outlier_px'],
+                                 hold_frames=p['hold_frames'])
         self.seam_pub = self.create_publisher(SeamPath, SEAM_PATH, qos_for(SEAM_PATH))
         self.image_pub = self.create_publisher(Image, SEAM_IMAGE, qos_for(SEAM_IMAGE))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
@@ -90,9 +92,6 @@ class SeamDetectorNode(Node):
         self.stats = dict(received=0, processed=0, dropped=0, bad=0, found=0, last_ms=0.0,
                           last_error='', refused=0)
         self._last_result = None
-        self._last_raw = None
-        self._last_shape = None
-        self._since_search = 0
         self._worker = threading.Thread(target=self._work, name='seam_detector', daemon=True)
         self._worker.start()
         if self.camera_error:
@@ -215,8 +214,7 @@ class SeamDetectorNode(Node):
         if reason != self._refusal:
             self.get_logger().error(f'no detection: {reason}')
         self._refusal = reason
-        self.filter.reset()
-        self._last_raw = None
+        self.stream.reset()
         self.stats['refused'] += 1
         out = SeamPath()
         out.header.stamp = msg.header.stamp
@@ -225,15 +223,11 @@ class SeamDetectorNode(Node):
         out.reason = f'no detection: {reason}'
         self.seam_pub.publish(out)
 
-    def _px_to_base(self, px: np.ndarray) -> np.ndarray:
-        return self._current_camera.pixel_to_plate(px)
-
     def _process(self, msg) -> None:
         image = self._decode(msg)
         if image is None:
             return
         t0 = time.perf_counter()
-        prior_shape = self._last_shape
         camera, refusal = self._camera_for(image.shape)
         if camera is None:
             self._refuse(msg, refusal)
@@ -241,18 +235,12 @@ class SeamDetectorNode(Node):
         if self._refusal:
             self.get_logger().info(f'detection resumed (was: {self._refusal})')
             self._refusal = ''
-        self._current_camera = camera
-        prior = self._last_raw
-        if prior is not None and prior.found and self._since_search < self.params[
-                'redetect_period'] and prior_shape == image.shape[:2]:
-            raw = self.detector.track(image, prior)
-            self._since_search += 1
-        else:
-            raw = self.detector.detect(image)
-            self._since_search = 1
-        self._last_raw, self._last_shape = raw, image.shape[:2]
-        filtered = self.filter.update(raw)
-        result = filtered.result
+        stamp = msg.header.stamp
+        step = self.stream.feed(image, stamp.sec + stamp.nanosec * 1e-9, camera)
+        if step.camera is None:           # the stream refused the camera for this image
+            self._refuse(msg, step.note)
+            return
+        filtered, result = step.filtered, step.result
         self.stats['last_ms'] = (time.perf_counter() - t0) * 1e3
         self.stats['processed'] += 1
         self.stats['found'] += int(result.found)
@@ -262,7 +250,7 @@ class SeamDetectorNode(Node):
         out.found = bool(result.found)
         out.reason = result.reason
         if result.found:
-            points, gap_m = seam_in_base(result, self._current_camera)
+            points, gap_m = seam_in_base(result, step.camera)
             out.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
             out.image_points = [Point32(x=float(u), y=float(v), z=0.0)
                                 for u, v in result.polyline_px]

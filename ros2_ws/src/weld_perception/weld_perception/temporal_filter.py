@@ -2,7 +2,8 @@
 
 Pure module. The camera and the plates do not move while the arm welds, so the seam found in
 consecutive frames must agree: the filter keeps the last ``window`` accepted detections
-(resampled to the same number of points along the joint) and returns their point-wise median.
+(resampled to the same number of points along the joint by weld_geometry.polyline) and returns
+their point-wise median.
 A detection far from the current estimate (an arc flash, spatter, a hand in the picture) is
 rejected as a single-frame outlier; several in a row mean the scene did change, and the filter
 restarts from them. Frames without a seam keep the estimate for ``hold_frames`` frames, then
@@ -16,6 +17,7 @@ import dataclasses
 from collections.abc import Callable
 
 import numpy as np
+from weld_geometry.polyline import normals, resample_by_count
 
 from weld_perception.seam_result import SeamResult, classify_orientation
 
@@ -29,17 +31,6 @@ class FilteredSeam:
     frames_used: int            # [1] detections combined
     rejected: bool              # this frame's detection was rejected as an outlier
     held: bool                  # no seam in this frame; the estimate was kept from earlier
-
-
-def resample_polyline(poly: np.ndarray, n: int) -> np.ndarray:
-    """n points (n, 2) evenly spaced by arc length along a polyline (N, 2)."""
-    poly = np.asarray(poly, dtype=float)
-    seg = np.hypot(*np.diff(poly, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    if s[-1] <= 0:
-        return np.repeat(poly[:1], n, axis=0)
-    t = np.linspace(0.0, s[-1], n)
-    return np.column_stack([np.interp(t, s, poly[:, 0]), np.interp(t, s, poly[:, 1])])
 
 
 class TemporalFilter:
@@ -89,7 +80,7 @@ class TemporalFilter:
             return FilteredSeam(result=result, stability_m=0.0, frames_used=0,
                                 rejected=False, held=False)
         self._misses = 0
-        pts = self._align(resample_polyline(result.polyline_px, self.n_points))
+        pts = self._align(resample_by_count(result.polyline_px, self.n_points))
         if self._last_estimate is not None:
             dist = float(np.mean(np.hypot(*(pts - self._last_estimate).T)))
             if dist > self.outlier_px:
@@ -134,9 +125,8 @@ class TemporalFilter:
         conf = float(np.median([r.confidence for r in self._meta]))
         edges = None
         if latest.edges_px is not None:
-            from weld_geometry.polyline import normals as normals_of
-            normals = normals_of(estimate)
-            edges = (estimate - normals * gap / 2, estimate + normals * gap / 2)
+            across = normals(estimate)
+            edges = (estimate - across * gap / 2, estimate + across * gap / 2)
         orientation = classify_orientation(estimate)
         poly = estimate
         note = latest.reason
