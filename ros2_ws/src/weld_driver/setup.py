@@ -24,5 +24,8 @@ setup(
             'weld_driver = weld_driver.driver_node:main',
             'relay_guard = weld_driver.relay_guard:main',
         ],
+        'weld_node.parameters': [
+            'weld_driver = weld_driver.node_parameters:WELD_DRIVER',
+        ],
     },
 )

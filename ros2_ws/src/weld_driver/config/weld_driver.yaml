@@ -1,5 +1,7 @@
 # weld_driver defaults. Load with: weld_driver --ros-args --params-file config/weld_driver.yaml
 # Units: [s], [rad], [Hz], [ms]. Hardware names (port, baud_rate, torch_port) are read-only.
+# The table in weld_driver/node_parameters.py is the source (`weld_driver --help`: units,
+# ranges); test_node_parameters keeps this file equal to it.
 weld_driver:
   ros__parameters:
     port: /dev/ttyUSB0          # Dynamixel bus (U2D2 / USB-RS485); the software bus: its --link

@@ -16,13 +16,10 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -37,11 +34,13 @@ from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
 from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
                            TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)
 from weld_node import parent_watch
+from weld_node.node_runner import declare_parameters, run_node
 
 from weld_driver import plan_executor as ex
 from weld_driver import torch
 from weld_driver.bus_process import BusClient, BusConfig, BusState
 from weld_driver.errors import DriverError, PlanError
+from weld_driver.node_parameters import WELD_DRIVER
 
 EXEC_STATES = {ex.IDLE: ExecutionState.STATE_IDLE,
                ex.WAITING_START: ExecutionState.STATE_WAITING_START,
@@ -50,41 +49,6 @@ EXEC_STATES = {ex.IDLE: ExecutionState.STATE_IDLE,
 TORCH_STATES = {torch.IDLE: TorchState.STATE_IDLE, torch.PREFLOW: TorchState.STATE_PREFLOW,
                 torch.ARC_ON: TorchState.STATE_ARC_ON, torch.POSTFLOW: TorchState.STATE_POSTFLOW,
                 torch.FAULT: TorchState.STATE_FAULT}
-
-# name: (default, description, read_only, (min, max) or None)
-PARAMETERS = {
-    'port': ('/dev/ttyUSB0', 'serial device of the Dynamixel bus (U2D2 / USB-RS485)', True,
-             None),
-    'baud_rate': (1000000, 'bus baud rate [bit/s]', True, (9600, 4500000)),
-    'latency_timer_ms': (8.0, "USB-serial adapter latency timer [ms]; set the adapter's to "
-                              'match (1 on real hardware)', True, (0.0, 32.0)),
-    'bus_retries': (1, 'extra sync-read attempts after a missing or corrupt reply [1]', True,
-                    (0, 5)),
-    'servo_model': ('XM430-W350', 'servo model expected on every id (checked by PING)', True,
-                    None),
-    'arm_file': ('', "arm description file; '' = weld_kinematics config/arm.yaml "
-                     '(servo ids, offsets, directions, limits)', True, None),
-    'torch_backend': ('sim', "'relay': LCUS USB relay board on torch_port; 'sim': the same "
-                             'relay protocol decoded in memory', True, None),
-    'torch_port': ('', 'serial device of the relay board (torch_backend relay)', True, None),
-    'control_rate_hz': (200.0, 'control loop rate [Hz]', True, (100.0, 1000.0)),
-    'publish_rate_hz': (50.0, 'rate of /joint_states and /weld/tcp_pose [Hz]', True,
-                        (1.0, 200.0)),
-    'following_error_limit': (0.1, 'abort when |commanded - measured| exceeds this [rad]',
-                              False, (0.001, 1.0)),
-    'watchdog_timeout': (0.1, 'arc off and abort when the control loop misses this long [s]; '
-                              'also the servos\' own bus watchdog', True, (0.02, 2.0)),
-    'preflow_time': (0.3, 'shielding gas before the arc strikes [s]', False, (0.0, 10.0)),
-    'postflow_time': (0.5, 'shielding gas after the arc ends [s]', False, (0.0, 30.0)),
-    'start_tolerance': (0.02, 'further than this from the first point [rad], a slow approach '
-                              'move (arc off) comes first', False, (0.001, 0.5)),
-    'auto_start': (False, 'execute the first valid plan without /weld/start (once)', False,
-                   None),
-    'hold_on_fault': (True, 'after a fault hold position (true) or turn torque off (false)',
-                      False, None),
-    'torque_off_on_shutdown': (True, 'turn torque off on shutdown, after the arc is off (the '
-                                     'arm then rests on its own weight)', True, None),
-}
 
 
 def _stamp_tuple(stamp) -> tuple[int, int]:
@@ -113,6 +77,8 @@ def plan_from_msg(msg: WeldTrajectory, arm_joint_names: list[str]) -> ex.Plan:
 
 class DriverNode(Node):
     """Node `weld_driver`."""
+
+    PARAMETERS = WELD_DRIVER
 
     def __init__(self, **kwargs):
         super().__init__('weld_driver', **kwargs)
@@ -173,16 +139,7 @@ class DriverNode(Node):
 
     # --- parameters ---------------------------------------------------------------------------
     def _declare_parameters(self) -> None:
-        for name, (default, text, read_only, bounds) in PARAMETERS.items():
-            desc = ParameterDescriptor(description=text, read_only=read_only)
-            if bounds is not None and isinstance(default, float):
-                desc.floating_point_range = [FloatingPointRange(
-                    from_value=float(bounds[0]), to_value=float(bounds[1]), step=0.0)]
-            elif bounds is not None and isinstance(default, int) and not isinstance(default,
-                                                                                    bool):
-                desc.integer_range = [IntegerRange(from_value=int(bounds[0]),
-                                                   to_value=int(bounds[1]), step=0)]
-            self.declare_parameter(name, default, desc)
+        declare_parameters(self, self.PARAMETERS)
 
     def param(self, name: str):
         return self.get_parameter(name).value
@@ -384,31 +341,9 @@ class DriverNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv if argv is None else argv
-    if any(a in ('-h', '--help') for a in argv[1:]) and '--ros-args' not in argv:
-        print(__doc__)
-        print('Parameters (--ros-args -p name:=value, defaults in config/weld_driver.yaml):')
-        for name, (default, text, read_only, bounds) in PARAMETERS.items():
-            extra = f' range {bounds}' if bounds else ''
-            print(f'  {name} (default {default!r}{", read-only" if read_only else ""}'
-                  f'{extra}): {text}')
-        return 0
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = DriverNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ArmFileError, DriverError) as exc:
-        print(f'weld_driver: {exc}', file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """The node; argv: the command line with the program name first (None = sys.argv)."""
+    return run_node(DriverNode, argv, fatal_errors=(ArmFileError, DriverError),
+                    cleanup=DriverNode.shutdown)
 
 
 if __name__ == '__main__':

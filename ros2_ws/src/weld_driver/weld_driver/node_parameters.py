@@ -1,0 +1,44 @@
+"""The parameter table of the weld_driver node (pure: no rclpy, nothing at import time).
+
+Hardware names (ports, baud rate, servo model, arm file) and what the bus process is started
+with are read-only. config/weld_driver.yaml is tested to hold these defaults.
+"""
+
+from weld_node.parameters import ParameterTable, boolean, double, integer, string
+
+WELD_DRIVER = ParameterTable('weld_driver', [
+    string('port', '/dev/ttyUSB0', 'serial device of the Dynamixel bus (U2D2 / USB-RS485); '
+           "the software bus: its --link", read_only=True),
+    integer('baud_rate', 1000000, 'bit/s', 9600, 4500000, 'bus baud rate', read_only=True),
+    double('latency_timer_ms', 8.0, 'ms', 0.0, 32.0,
+           "USB-serial adapter latency timer (reply timeout = 2 x this + 2 ms + wire); set "
+           "the adapter's to match (1 on real hardware)", read_only=True),
+    integer('bus_retries', 2, '1', 0, 5,
+            'extra attempts after a missing or corrupt reply before a fault', read_only=True),
+    string('servo_model', 'XM430-W350', 'servo model expected on every id (checked by PING)',
+           read_only=True),
+    string('arm_file', '', "arm description file; '' = the installed arm.yaml (servo ids, "
+           'offsets, directions, limits)', read_only=True),
+    string('torch_backend', 'sim', "'relay': LCUS USB relay board on torch_port; 'sim': the "
+           'same relay protocol decoded in memory', read_only=True, choices=('relay', 'sim')),
+    string('torch_port', '', 'serial device of the relay board (torch_backend relay), or the '
+           "relay guard's pty", read_only=True),
+    double('control_rate_hz', 200.0, 'Hz', 100.0, 1000.0, 'control loop rate', read_only=True),
+    double('publish_rate_hz', 50.0, 'Hz', 1.0, 200.0,
+           'rate of /joint_states and /weld/tcp_pose', read_only=True),
+    double('following_error_limit', 0.1, 'rad', 0.001, 1.0,
+           'abort (arc off) when |commanded - measured| exceeds this'),
+    double('watchdog_timeout', 0.1, 's', 0.02, 2.0,
+           "arc off and abort when the control loop misses this long; also the servos' own "
+           'bus watchdog', read_only=True),
+    double('preflow_time', 0.3, 's', 0.0, 10.0, 'shielding gas before the arc strikes'),
+    double('postflow_time', 0.5, 's', 0.0, 30.0, 'shielding gas after the arc ends'),
+    double('start_tolerance', 0.02, 'rad', 0.001, 0.5,
+           'further than this from the first point, a slow approach move (arc off) comes '
+           'first'),
+    boolean('auto_start', False, 'execute the first valid plan without /weld/start (once)'),
+    boolean('hold_on_fault', True,
+            'after a fault hold position (true) or turn torque off (false)'),
+    boolean('torque_off_on_shutdown', True, 'turn torque off on shutdown, after the arc is off '
+            '(the arm then rests on its own weight)', read_only=True),
+], config_file='weld_driver/config/weld_driver.yaml')
