@@ -24,6 +24,12 @@ def preflight(options: StackOptions, bundled_bags: pathlib.Path | None = None) -
         raise StackError(f'--bag {options.bag}: no such file{where}')
     if options.params is not None and not options.params.is_file():
         raise StackError(f'--params {options.params}: no such file')
+    if options.params is not None:      # every key known, of its type, in range (the tables)
+        from weld_node.parameters import check_params_file
+        problems = check_params_file(options.params)
+        if problems:
+            raise StackError(f'--params {options.params}: {len(problems)} setting(s) refused:'
+                             + '\n  '.join(['', *problems]))
     from weld_anfis.ik_model import IKModel, default_model_file
     IKModel.load(default_model_file(), arm)     # refuses a model trained for another arm
     camera = _check_calibration(options)
