@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -15,6 +17,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>weld_msgs</exec_depend>
   <exec_depend>weld_node</exec_depend>
+  <exec_depend>weld_geometry</exec_depend>
   <exec_depend>weld_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-serial</exec_depend>
