@@ -121,7 +121,9 @@ class DriverNode(Node):
         self.create_subscription(WeldTrajectory, TRAJECTORY, self._on_trajectory,
                                  qos_for(TRAJECTORY), raw=True)
         self.create_subscription(Bool, ESTOP, self._on_estop, qos_for(ESTOP))
-        self.create_service(Trigger, START_SERVICE, self._on_start)
+        # /weld/start is offered once the bus process has the servo bus ready (see _publish):
+        # whoever sees the service can start, as when the bus opened in this constructor
+        self._start_service = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / p('publish_rate_hz'), self._publish)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -248,6 +250,8 @@ class DriverNode(Node):
         self.bus.send('heartbeat')
         stamp = self.get_clock().now().to_msg()
         state = self._bus_state()
+        if self._start_service is None and state is not None and state.bus_ready:
+            self._start_service = self.create_service(Trigger, START_SERVICE, self._on_start)
         if state is not None and state.positions is not None:
             js = JointState()
             js.header.stamp = stamp
