@@ -173,3 +173,17 @@ def test_the_node_process_plans_over_dds(spawn, ros_context, wait_for_message):
     assert diag is not None and diag.status[0].level == DiagnosticStatus.OK
     assert {kv.key: kv.value for kv in diag.status[0].values}['planned_count'] == '1'
     assert proc.alive()
+
+
+def test_set_points_the_driver_would_refuse_are_refused(planner):
+    """wire_feed_speed 0 (or a voltage outside the driver's range) never reaches a plan."""
+    node, _, _ = planner
+    for name, value in (('wire_feed_speed', 0.0), ('voltage', 55.0)):
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and name in result.reason
+    assert node.config.wire_feed_speed == 0.08 and node.config.voltage == 18.0
+    out = subprocess.run([sys.executable, '-m', 'weld_kinematics.trajectory_planner_node',
+                          '--ros-args', '-p', 'wire_feed_speed:=0.0'], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert 'wire_feed_speed = 0.0 m/s: out of range 0.01..0.5 m/s' in out.stderr
