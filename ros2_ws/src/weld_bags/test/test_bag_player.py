@@ -291,8 +291,9 @@ def test_make_bags_command_line(capsys):
     assert exc.value.code == 2 and "unknown bag(s) ['nope']" in capsys.readouterr().err
 
 
-def test_a_topic_not_stored_as_cdr_is_refused_by_name(ros_context, tmp_path):
-    """JSON (or any non-CDR) messages would go out as bytes no ROS subscriber can read."""
+def test_a_topic_not_stored_as_cdr_or_of_a_changed_type_is_refused(ros_context, tmp_path):
+    """JSON (or any non-CDR) messages, or messages of a type whose definition changed since
+    recording, would go out as bytes no ROS subscriber reads right."""
     from rclpy.parameter import Parameter
     from weld_bags.bag_player import BagPlayer
     path = tmp_path / 'json.mcap'
@@ -309,10 +310,14 @@ def test_a_topic_not_stored_as_cdr_is_refused_by_name(ros_context, tmp_path):
         for m in rb.BagReader(mixed).messages(['/chatter']):
             w.add_topic('/chatter', 'std_msgs/msg/String')
             w.write('/chatter', m.data, m.log_time_ns)
+        # a type whose definition changed since recording (its hash differs from the installed)
+        w.add_topic('/old', 'std_msgs/msg/String', type_hash='RIHS01_' + '0' * 64)
+        w.write('/old', bytes(12), T0)
     player = BagPlayer(context=ros_context.context, parameter_overrides=[
         Parameter('bag', value=str(tmp_path / 'both.mcap')), Parameter('delay', value=100.0)])
     try:
         assert player._topic_pubs['/json'] is None and player._topic_pubs['/chatter']
+        assert player._topic_pubs['/old'] is None
     finally:
         player.stop()
         player.destroy_node()

@@ -92,7 +92,7 @@ class BagPlayer(Node):
         n = len(self.reader.topics)
         self.get_logger().info(
             f'playing {self.reader.path} ({n} topics'
-            f'{"" if self.reader.complete else ", no summary: truncated?"}) at rate '
+            f'{"" if self.reader.complete else " known so far: no summary, truncated?"}) at rate '
             f'{self.rate:g}{", looping" if self.loop else ""}'
             f'{", restamping" if self.restamp else ""}')
         self._thread = threading.Thread(target=self._run, name='bag_player', daemon=True)
@@ -113,6 +113,17 @@ class BagPlayer(Node):
                 f'skipping {info.name}: its messages are stored as '
                 f'{info.serialization_format!r}, not {MESSAGE_ENCODING!r}; bag_player '
                 'publishes CDR only')
+            self._topic_pubs[info.name] = None
+            return None
+        installed = message_types.type_hash(info.type)
+        if info.type_description_hash and installed and info.type_description_hash != installed:
+            # The message layout changed since the bag was recorded: its bytes would not
+            # deserialize as the installed type (or worse, would, into wrong fields).
+            self.get_logger().warning(
+                f'skipping {info.name}: recorded as {info.type} with type hash '
+                f'{info.type_description_hash}, but the installed {info.type} has '
+                f'{installed}; the message definition changed since the bag was recorded '
+                '(regenerate or convert the bag)')
             self._topic_pubs[info.name] = None
             return None
         cls = self._class_of(info)
