@@ -18,10 +18,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs
 )
 
-# The topic and QoS contract (python/qos.py) and the header-stamp peek into serialised
-# messages (python/cdr.py) are installed beside the generated Python modules, as weld_msgs.qos
-# and weld_msgs.cdr, so every node imports them from the package that owns the types.
-install(FILES python/qos.py python/cdr.py DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}")
+# The topic and QoS contract (python/qos.py), the header-stamp peek into serialised messages
+# (python/cdr.py) and the welding set-points a WeldTrajectory may carry (python/set_points.py)
+# are installed beside the generated Python modules, as weld_msgs.qos, weld_msgs.cdr and
+# weld_msgs.set_points, so every node imports them from the package that owns the types.
+install(FILES python/qos.py python/cdr.py python/set_points.py
+        DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}")
 
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()

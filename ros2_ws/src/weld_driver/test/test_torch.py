@@ -103,7 +103,7 @@ def test_set_points_and_times_are_checked():
     with pytest.raises(TorchError, match='voltage -1'):
         machine.set_points(0.1, -1)
     with pytest.raises(TorchError, match=r'wire_feed_speed 0\.0 m/s is outside'):
-        torch.check_set_points(0.0, 18.0)      # the planner refuses it too (arc_set_points)
+        torch.check_set_points(0.0, 18.0)      # the planner refuses it too (weld_msgs.set_points)
     with pytest.raises(TorchError, match='preflow_time'):
         torch.Torch(torch.SimRelayBackend(), -1.0, 0.5)
     with pytest.raises(TorchError, match="expected 'relay' or 'sim'"):

@@ -21,7 +21,7 @@ import math
 import threading
 
 import numpy as np
-from weld_kinematics.arc_set_points import set_point_problem
+from weld_msgs.set_points import set_point_problem
 
 from weld_driver.errors import PlanError
 
@@ -89,7 +89,7 @@ def validate_plan(plan: Plan, arm, velocity_tolerance: float = 0.05) -> str:
     Checks: at least 2 points, finite values, times increasing from >= 0, positions inside the
     arm's joint limits, velocities (given and between points) within max_velocity
     (1 + velocity_tolerance), 0 <= arc_on <= weld_start < weld_end <= arc_off <= duration,
-    wire feed speed and voltage in the ranges of weld_kinematics.arc_set_points.
+    wire feed speed and voltage in the ranges of weld_msgs.set_points.
     """
     n = len(plan.times)
     if n < 2:
@@ -247,7 +247,7 @@ class ExecutorParams:
 class Executor:
     """The execution state machine. Thread-safe: plans, start and e-stop come from callbacks.
 
-    :param arm: the weld_kinematics ArmModel
+    :param arm: the weld_geometry ArmModel
     :param params: ExecutorParams
     :param torch_ready: callable returning '' when the torch may weld, else the reason
     """

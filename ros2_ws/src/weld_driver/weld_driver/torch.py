@@ -31,7 +31,7 @@ import os
 import threading
 import time
 
-from weld_kinematics.arc_set_points import set_point_problem
+from weld_msgs.set_points import set_point_problem
 
 from weld_driver.errors import TorchError
 
@@ -200,7 +200,7 @@ class SimRelayBackend:
 def check_set_points(wire_feed_speed: float, voltage: float) -> None:
     """TorchError naming the value when wire feed speed [m/s] or voltage [V] is out of range.
 
-    The rule is weld_kinematics.arc_set_points, the one the planner applies to every plan.
+    The rule is weld_msgs.set_points, the one the planner applies to every plan.
     """
     problem = set_point_problem(wire_feed_speed, voltage)
     if problem:

@@ -10,10 +10,9 @@ from weld_geometry.arm_model import load_arm
 from weld_geometry.forward_kinematics import forward_position
 from weld_kinematics.errors import JointPathError, PlannerConfigError, PlanningError
 from weld_kinematics.kinematics import inverse_position
+from weld_msgs.set_points import VOLTAGE_RANGE, WIRE_FEED_SPEED_RANGE, set_point_problem
 from weld_node.parameters import config_file_problems
 
-from weld_kinematics.arc_set_points import (VOLTAGE_RANGE, WIRE_FEED_SPEED_RANGE,
-                                            set_point_problem)
 from weld_kinematics.node_parameters import TRAJECTORY_PLANNER
 from weld_kinematics.trajectory_planner import (PARAMETERS, PlannerConfig, plan_weld,
                                                 validate_joint_path, weld_arc_length)

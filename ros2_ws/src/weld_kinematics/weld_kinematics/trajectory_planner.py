@@ -27,12 +27,11 @@ import math
 from typing import Callable
 
 import numpy as np
+from weld_msgs.set_points import VOLTAGE_RANGE, WIRE_FEED_SPEED_RANGE, set_point_problem
 from weld_node.parameters import ParameterSpec, double
 
 from weld_geometry.arm_model import ArmModel
 from weld_geometry.forward_kinematics import elbow_height, forward_position, within_limits
-from weld_kinematics.arc_set_points import (VOLTAGE_RANGE, WIRE_FEED_SPEED_RANGE,
-                                            set_point_problem)
 from weld_kinematics.errors import JointPathError, PlannerConfigError, PlanningError
 from weld_kinematics.kinematics import inverse_position
 
@@ -403,7 +402,7 @@ def plan_weld(arm: ArmModel, q_path: np.ndarray, config: PlannerConfig | None = 
         velocity or acceleration limit needed it
     :raises JointPathError: the path itself is bad (index and value in the text)
     :raises PlanningError: the plan is impossible (unreachable approach, speed below minimum)
-        or its welding set-points are outside what the driver accepts (arc_set_points)
+        or its welding set-points are outside what the driver accepts (weld_msgs.set_points)
     """
     config = config or PlannerConfig()
     # The driver's own rule, so that no published plan is one the driver refuses.
