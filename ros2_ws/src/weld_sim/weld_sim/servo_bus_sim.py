@@ -527,7 +527,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--start-ticks', type=_int_list, default=None,
                         help='initial present position of each servo [ticks] (default 2048)')
     parser.add_argument('--at-home', action='store_true',
-                        help="start each servo at the arm's home_position (weld_kinematics arm "
+                        help="start each servo at the arm's home_position (weld_geometry arm "
                              'file: ids, zero offsets and directions)')
     parser.add_argument('--normal-priority', action='store_true',
                         help='do not raise the process priority (by default real-time '
