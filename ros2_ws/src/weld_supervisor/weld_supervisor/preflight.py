@@ -22,6 +22,8 @@ def preflight(options: StackOptions, bundled_bags: pathlib.Path | None = None) -
     if options.bag is not None and not options.camera and not options.bag.is_file():
         where = f' (bundled bags are in {bundled_bags})' if bundled_bags else ''
         raise StackError(f'--bag {options.bag}: no such file{where}')
+    if options.bag is not None and not options.camera:
+        check_camera_bag(options.bag)
     if options.params is not None and not options.params.is_file():
         raise StackError(f'--params {options.params}: no such file')
     if options.params is not None:      # every key known, of its type, in range (the tables)
@@ -30,6 +32,7 @@ def preflight(options: StackOptions, bundled_bags: pathlib.Path | None = None) -
         if problems:
             raise StackError(f'--params {options.params}: {len(problems)} setting(s) refused:'
                              + '\n  '.join(['', *problems]))
+    check_output_paths(options)
     from weld_anfis.ik_model import IKModel, default_model_file
     IKModel.load(default_model_file(), arm)     # refuses a model trained for another arm
     camera = _check_calibration(options)
@@ -38,6 +41,45 @@ def preflight(options: StackOptions, bundled_bags: pathlib.Path | None = None) -
         arm.check_plate_surface_z(camera.plate_surface_z, 'the seam detector calibration')
     except ArmFileError as exc:
         raise StackError(str(exc)) from None
+
+
+IMAGE_TYPES = ('sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage')
+IMAGES_TRIED = 5            # decode up to this many images of the bag before refusing it
+
+
+def check_camera_bag(path: pathlib.Path) -> None:
+    """Refuse a --bag that cannot feed the seam detector: not a bag, no camera image topic, or
+    no image among its first IMAGES_TRIED that decodes (otherwise the run would wait for a seam
+    that never comes)."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import CompressedImage, Image
+    from weld_bags import BagError, BagReader
+    from weld_perception.image_conversion import compressed_to_array, image_to_array
+    try:
+        reader = BagReader(path)
+        if not reader.complete:
+            reader.scan()
+    except BagError as exc:
+        raise StackError(f'--bag {path}: {exc}') from None
+    topics = sorted(t for t, info in reader.topics.items() if info.type in IMAGE_TYPES)
+    if not topics or not any(reader.topics[t].message_count for t in topics):
+        raise StackError(f'--bag {path}: no camera images in it (topics: '
+                         f'{", ".join(sorted(reader.topics)) or "none"}); the seam detector '
+                         'needs sensor_msgs/Image or CompressedImage')
+    problem = ''
+    for k, m in enumerate(reader.messages(topics)):
+        if k >= IMAGES_TRIED:
+            break
+        try:
+            if m.type == 'sensor_msgs/msg/CompressedImage':
+                compressed_to_array(deserialize_message(m.data, CompressedImage), mono=True)
+            else:
+                image_to_array(deserialize_message(m.data, Image))
+            return
+        except Exception as exc:     # ImageConversionError, or rclpy's bare RuntimeError
+            problem = f'{m.topic}: {exc}'
+    raise StackError(f'--bag {path}: none of its first {IMAGES_TRIED} camera images is '
+                     f'usable ({problem or "no image message could be read"})')
 
 
 def node_parameters(params_file: pathlib.Path, node: str) -> dict:
@@ -85,3 +127,59 @@ def _check_calibration(options: StackOptions):
                 raise StackError(f'--params {options.params}: camera_node calibration_file: '
                                  f'{exc}') from None
     return camera
+
+
+DISCOVERY_WAIT_S = 1.5   # [s] how long the graph is watched for nodes of another stack
+
+
+def nodes_already_running(node, names: set[str], wait: float = DISCOVERY_WAIT_S,
+                          step: float = 0.1) -> list[str]:
+    """The nodes among names that already run in node's ROS domain, seen within wait [s].
+
+    DDS discovery of a remote participant takes a moment; wait is that moment (Fast DDS on one
+    host or a LAN answers well within 1 s). node must be spinning (another thread).
+    """
+    import time
+    deadline = time.monotonic() + wait
+    while True:
+        found = sorted(names & {name for name, _ in node.get_node_names_and_namespaces()})
+        if found or time.monotonic() >= deadline:
+            return found
+        time.sleep(step)
+
+
+def _writable_folder(folder: pathlib.Path, option: str) -> None:
+    """Make folder (and its parents) and write a probe file in it, or raise StackError naming
+    option and folder. A real write: os.access() says yes to root on a read-only mount."""
+    import tempfile
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix='.weld_stack_probe_'):
+            pass
+    except OSError as exc:
+        raise StackError(f'{option}: cannot write into {folder} ({exc.strerror or exc})') \
+            from None
+
+
+def check_output_paths(options: StackOptions) -> None:
+    """The report folder can be written; a recording overwrites nothing unless --overwrite,
+    and never the bag being played."""
+    if options.report is not None:
+        report = pathlib.Path(options.report)
+        if report.exists() and not report.is_dir():
+            raise StackError(f'--report {report}: is a file, not a folder')
+        _writable_folder(report, f'--report {report}')
+    if options.record is not None:
+        record = pathlib.Path(options.record)
+        playing = options.bag if options.bag is not None and not options.camera else None
+        if playing is not None and record.exists() and playing.exists() \
+                and record.resolve() == playing.resolve():
+            # Even with --overwrite: the player would read what the recorder truncates.
+            raise StackError(f'--record {record}: is the bag being played (--bag); record to '
+                             'another file')
+        if record.is_dir():
+            raise StackError(f'--record {record}: is a folder; give a file name (.mcap)')
+        if record.exists() and not options.overwrite:
+            raise StackError(f'--record {record}: exists; give another file name, or '
+                             '--overwrite to replace it')
+        _writable_folder(record.parent, f'--record {record}')
