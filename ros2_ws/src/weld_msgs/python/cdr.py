@@ -52,3 +52,26 @@ def restamp(data: bytes, stamp_ns: int) -> bytes:
     if not -2 ** 31 <= sec < 2 ** 31:
         raise CdrError(f'stamp {stamp_ns} ns: {sec} s does not fit header.stamp.sec (int32)')
     return bytes(data[:4]) + _STAMP[little].pack(sec, nanosec) + bytes(data[STAMP_END:])
+
+
+def string_after_header(data: bytes) -> str:
+    """The string field that follows the header, read without deserialising the rest: the
+    ``run_id`` of the plan messages, ``child_frame_id`` of a nav_msgs/Odometry.
+
+    Layout (XCDR1): header.stamp (8 B), header.frame_id (uint32 length with its NUL, bytes), then
+    the next string's uint32 length, aligned to 4 from the end of the encapsulation header.
+    :raises CdrError: bytes too short for the header, or a length that runs past the data
+    """
+    little = _check(data)
+    order = '<I' if little else '>I'
+    offset = STAMP_END
+    for field in ('header.frame_id', 'the string after the header'):
+        offset += -(offset - 4) % 4
+        if offset + 4 > len(data):
+            raise CdrError(f'{len(data)} B: cut before the length of {field}')
+        (length,) = struct.unpack_from(order, data, offset)
+        if length == 0 or offset + 4 + length > len(data):
+            raise CdrError(f'{field}: length {length} at byte {offset} does not fit in '
+                           f'{len(data)} B')
+        start, offset = offset + 4, offset + 4 + length
+    return bytes(data[start:offset - 1]).decode('utf-8')

@@ -9,7 +9,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from sample_messages import SAMPLES  # noqa: E402
 
-from weld_msgs.cdr import CdrError, header_stamp, header_stamp_ns, restamp  # noqa: E402
+from weld_msgs.cdr import (CdrError, header_stamp, header_stamp_ns, restamp,  # noqa: E402
+                           string_after_header)
 
 
 @pytest.mark.parametrize('topic', sorted(SAMPLES))
@@ -41,3 +42,21 @@ def test_short_or_out_of_range_is_refused_with_the_length():
     with pytest.raises(CdrError, match='int32'):
         restamp(bytes(12), 2 ** 31 * 10 ** 9)
     assert issubclass(CdrError, ValueError)
+
+
+@pytest.mark.parametrize('frame_id, child', [('', ''), ('odom', 'base_link'), ('abc', 'x' * 13)])
+def test_the_string_after_the_header(frame_id, child):
+    from nav_msgs.msg import Odometry
+    msg = Odometry(child_frame_id=child)
+    msg.header.frame_id = frame_id
+    data = serialize_message(msg)
+    assert string_after_header(data) == child
+    with pytest.raises(CdrError, match='does not fit|cut before'):
+        string_after_header(data[:16 + len(frame_id)])
+
+
+def test_the_string_after_the_header_big_endian():
+    frame, run = b'map\x00', b'run-7\x00'
+    data = (bytes([0, 0, 0, 0]) + bytes(8) + len(frame).to_bytes(4, 'big') + frame
+            + len(run).to_bytes(4, 'big') + run)
+    assert string_after_header(data) == 'run-7'
