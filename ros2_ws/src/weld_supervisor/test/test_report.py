@@ -99,3 +99,17 @@ def test_a_run_that_never_executed_is_refused_with_the_reason(weld, tmp_path):
     with pytest.raises(ReportError, match='never reported executing'):
         write_report(records, detected, tmp_path, T0_NS + 10**12)
     assert not (tmp_path / 'summary.json').exists()
+
+
+def test_the_figure_image_comes_through_the_one_image_conversion():
+    from sensor_msgs.msg import Image
+    from weld_perception.image_conversion import fill_image_msg
+    from weld_supervisor.report import _image_array
+    bgr = np.zeros((4, 6, 3), np.uint8)
+    bgr[..., 0] = 200                                   # blue
+    rgb = _image_array(fill_image_msg(Image(), bgr, 'bgr8'))
+    assert rgb.shape == (4, 6, 3) and (rgb[..., 2] == 200).all() and (rgb[..., 0] == 0).all()
+    mono = _image_array(fill_image_msg(Image(), bgr[..., 0].copy(), 'mono8'))
+    assert mono.shape == (4, 6)
+    odd = Image(height=1, width=1, encoding='yuv422', step=2, data=b'\x00\x00')
+    assert _image_array(odd) is None and _image_array(None) is None

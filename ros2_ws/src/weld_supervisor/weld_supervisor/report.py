@@ -159,16 +159,18 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
 
 
 def _image_array(msg) -> np.ndarray | None:
+    """The annotated image for matplotlib: (H, W) mono or (H, W, 3) RGB; None when there is none
+    or it cannot be converted (weld_perception.image_conversion names why; not worth a report
+    failure)."""
     if msg is None:
         return None
-    channels = {'mono8': 1, 'bgr8': 3, 'rgb8': 3}.get(msg.encoding)
-    if channels is None:
+    from weld_perception.errors import ImageConversionError
+    from weld_perception.image_conversion import image_to_array, to_bgr8
+    try:
+        pixels = image_to_array(msg)
+        return pixels if pixels.ndim == 2 else to_bgr8(pixels, msg.encoding)[..., ::-1]
+    except ImageConversionError:
         return None
-    img = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
-    img = img[:, :msg.width * channels].reshape(msg.height, msg.width, channels)
-    if msg.encoding == 'bgr8':
-        img = img[..., ::-1]
-    return img.squeeze()
 
 
 def write_figure(result: dict, path: pathlib.Path) -> None:
