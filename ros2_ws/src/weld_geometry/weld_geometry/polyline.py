@@ -36,9 +36,8 @@ def as_polyline(points: np.ndarray, dim: int | None = None, name: str = 'polylin
         raise GeometryError(f'{name} has shape {p.shape}: expected {want}')
     if p.shape[0] == 0:
         raise GeometryError(f'{name} has no points')
-    finite = np.all(np.isfinite(p), axis=1)
-    if not finite.all():
-        bad = int(np.flatnonzero(~finite)[0])
+    if not np.isfinite(p).all():
+        bad = int(np.flatnonzero(~np.all(np.isfinite(p), axis=1))[0])
         raise GeometryError(f'{name} point {bad} {p[bad].tolist()} is not finite')
     return p
 
@@ -59,14 +58,15 @@ def arc_length(points: np.ndarray) -> float:
     return float(np.sum(segment_lengths(points)))
 
 
-def _interpolate(p: np.ndarray, s_new: np.ndarray) -> np.ndarray:
-    """Points at arc lengths s_new along p (repeated vertices dropped: interp needs s rising)."""
-    seg = segment_lengths(p)
-    keep = np.concatenate([[True], seg > 0])
-    p = p[keep]
+def _interpolate(p: np.ndarray, seg: np.ndarray, s_new: np.ndarray) -> np.ndarray:
+    """Points at arc lengths s_new along p with segment lengths seg (repeated vertices dropped:
+    interp needs s rising)."""
+    if not seg.all():
+        p = p[np.concatenate([[True], seg > 0])]
+        seg = seg[seg > 0]
     if len(p) == 1:
         return np.repeat(p, len(s_new), axis=0)
-    s = np.concatenate([[0.0], np.cumsum(seg[seg > 0])])
+    s = np.concatenate([[0.0], np.cumsum(seg)])
     return np.column_stack([np.interp(s_new, s, p[:, k]) for k in range(p.shape[1])])
 
 
@@ -84,13 +84,14 @@ def resample_by_spacing(points: np.ndarray, spacing: float) -> np.ndarray:
             and math.isfinite(spacing) and spacing > 0):
         raise GeometryError(f'spacing = {spacing!r}: must be a finite number > 0')
     p = as_polyline(points)
-    length = arc_length(p)
+    seg = segment_lengths(p)
+    length = float(seg.sum())
     if length == 0.0:
         return p[:1].copy()
     n = int(math.ceil(length / spacing - 1e-9))
     s_new = np.minimum(np.arange(n + 1) * float(spacing), length)
     s_new[-1] = length
-    out = _interpolate(p, s_new)
+    out = _interpolate(p, seg, s_new)
     out[-1] = p[-1]
     return out
 
@@ -106,7 +107,8 @@ def resample_by_count(points: np.ndarray, count: int) -> np.ndarray:
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
         raise GeometryError(f'count = {count!r}: must be an integer >= 1')
     p = as_polyline(points)
-    out = _interpolate(p, np.linspace(0.0, arc_length(p), int(count)))
+    seg = segment_lengths(p)
+    out = _interpolate(p, seg, np.linspace(0.0, float(seg.sum()), int(count)))
     if count > 1:
         out[[0, -1]] = p[[0, -1]]
     return out
