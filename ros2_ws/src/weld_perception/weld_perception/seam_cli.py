@@ -1,6 +1,7 @@
 """weld-seam: find seams in image files, and calibrate the camera, from the command line.
 
   weld-seam detect IMAGE... [--calibration FILE] [--overlay OUT.png] [--json] [--paper]
+  weld-seam detect VIDEO.mp4 | --sequence IMAGE... [--fps 5] [--redetect-period 300] [--json]
   weld-seam calibrate rectangle IMAGE --dx-mm 100 --dy-mm 60 --dz-mm 500
   weld-seam calibrate checkerboard IMAGE... --cols 9 --rows 6 --square-mm 25 --out info.yaml
   weld-seam calibrate plate --camera-info info.yaml --points refs.yaml --out calibration.yaml
@@ -33,6 +34,10 @@ from weld_perception.errors import PerceptionError
 from weld_perception.overlay import draw_overlay
 from weld_perception.paper_pipeline import PaperPipeline
 from weld_perception.seam_detector import DetectorConfig, SeamDetector, seam_in_base
+from weld_perception.seam_stream import REDETECT_PERIOD, SeamStream
+from weld_perception.temporal_filter import TemporalFilter
+
+VIDEO_SUFFIXES = ('.mp4', '.avi', '.mkv', '.mov', '.webm', '.m4v', '.mpg', '.mpeg')
 
 
 def incomplete_image(data: bytes) -> str:
@@ -76,12 +81,97 @@ def _overlay_path(pattern: str, image_path: str, count: int) -> pathlib.Path:
     return out.with_name(f'{out.stem}_{pathlib.Path(image_path).stem}{out.suffix or ".png"}')
 
 
+def is_video(path: str) -> bool:
+    """A video file is read frame by frame (by its name's suffix)."""
+    return pathlib.Path(path).suffix.lower() in VIDEO_SUFFIXES
+
+
+def stream_frames(paths: list[str], fps: float):
+    """(path, frame index, stamp [s], image or None, error) of every frame, in order: each
+    video frame by frame (stamps from the video), each image as the next frame (1 / fps)."""
+    index = 0
+    for path in paths:
+        if is_video(path):
+            cap = cv2.VideoCapture(path)
+            if not cap.isOpened():
+                yield path, index, index / fps, None, f'{path}: cannot open the video'
+                continue
+            try:
+                while True:
+                    ok, image = cap.read()
+                    if not ok:
+                        break
+                    stamp = cap.get(cv2.CAP_PROP_POS_MSEC) / 1e3
+                    yield path, index, stamp, image, ''
+                    index += 1
+            finally:
+                cap.release()
+            continue
+        try:
+            yield path, index, index / fps, read_image(path), ''
+        except PerceptionError as exc:
+            yield path, index, index / fps, None, str(exc)
+        index += 1
+
+
+def stream_command(args, detector, camera) -> int:
+    """A video or an image sequence of one still scene, as the node runs it (seam_stream)."""
+    if not args.fps > 0:
+        raise PerceptionError(f'--fps {args.fps}: must be > 0 Hz')
+    try:
+        stream = SeamStream(detector, redetect_period=args.redetect_period, window=args.window)
+    except ValueError as exc:                # a bad --redetect-period or --window, named
+        raise PerceptionError(str(exc)) from None
+    failures = 0
+    frames = 0
+    for path, index, stamp, image, error in stream_frames(args.images, args.fps):
+        if image is None:
+            print(json.dumps({'image': path, 'frame': index, 'found': False, 'error': error})
+                  if args.json else f'{path} frame {index}: error: {error}')
+            failures += 1
+            continue
+        frames += 1
+        step = stream.feed(image, stamp, camera)
+        result = step.result
+        record = {'image': path, 'frame': index, 'stamp_s': round(stamp, 6),
+                  'action': step.action, 'rejected': step.rejected, 'held': step.filtered.held,
+                  'width': image.shape[1], 'height': image.shape[0]}
+        record.update(result.to_dict())
+        record['frames_used'] = step.filtered.frames_used
+        if step.camera is not None and result.found:
+            points, gap_m = seam_in_base(result, step.camera)
+            record['points_base_m'] = [[round(float(v), 6) for v in p] for p in points]
+            record['gap_m'] = round(gap_m, 7)
+            record['stability_m'] = round(step.filtered.stability_m, 9)
+        if step.note:
+            record['note'] = step.note
+        if args.json:
+            print(json.dumps(record))
+        elif result.found:
+            e = record['endpoints_px']
+            print(f'{path} frame {index} ({step.outcome}): seam from ({e[0]:.1f}, {e[1]:.1f}) '
+                  f'to ({e[2]:.1f}, {e[3]:.1f}) px, confidence {result.confidence:.2f}, '
+                  f'{step.filtered.frames_used} frames'
+                  + (f', stability {record["stability_m"] * 1e3:.3f} mm'
+                     if 'stability_m' in record else ''))
+        else:
+            print(f'{path} frame {index} ({step.outcome}): no seam: {result.reason}')
+    if not args.json:
+        c = stream.counts
+        print(f'{frames} frames: {c["searched"]} searched, {c["tracked"]} tracked, '
+              f'{c["redetected"]} re-detected, {c["refused"]} refused, {c["rejected"]} '
+              f'rejected as outliers, {c["held"]} held')
+    return 1 if failures else 0
+
+
 def detect_command(args) -> int:
     camera = None
     if args.calibration:
         camera = load_calibration(args.calibration)
     detector = PaperPipeline() if args.paper else SeamDetector(DetectorConfig(
         polarity=args.polarity, max_gap_px=args.max_gap_px))
+    if args.sequence or any(is_video(p) for p in args.images):
+        return stream_command(args, detector, camera)
     failures = 0
     for path in args.images:
         try:
@@ -280,6 +370,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help='dark gap (default) or bright bead')
     d.add_argument('--max-gap-px', type=float, default=20.0,
                    help='widest gap expected [px at the image size] (default 20)')
+    d.add_argument('--sequence', action='store_true',
+                   help='the images are consecutive frames of one still scene: run them as the '
+                        'node does (search, track, re-detect, temporal filter), one line per '
+                        'frame with what was done (a video file always runs this way)')
+    d.add_argument('--fps', type=float, default=5.0,
+                   help='frame rate of an image sequence [Hz] for the stamps (default 5)')
+    d.add_argument('--redetect-period', type=int, default=REDETECT_PERIOD,
+                   help='frames between full searches while tracking [frames] (default '
+                        f'{REDETECT_PERIOD})')
+    d.add_argument('--window', type=int, default=TemporalFilter().window,
+                   help='detections combined by the temporal filter [frames] (default '
+                        f'{TemporalFilter().window})')
     d.set_defaults(func=detect_command)
     c = sub.add_parser('calibrate', help='camera calibration').add_subparsers(
         dest='method', required=True)
