@@ -51,7 +51,11 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='start only these nodes here (comma-separated); the rest run '
                              'elsewhere in the same ROS domain')
     parser.add_argument('--record', type=pathlib.Path, metavar='FILE',
-                        help='record every topic of the run to this rosbag2-layout MCAP file')
+                        help='record every topic of the run to this rosbag2-layout MCAP file '
+                             '(never the bag being played; an existing file only with '
+                             '--overwrite)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='let --record replace an existing file')
     parser.add_argument('--report', type=pathlib.Path, default=DEFAULT_REPORT, metavar='DIR',
                         help='where the weld report (summary.json, report.png) goes '
                              f'(default {DEFAULT_REPORT.relative_to(ROOT)})')
@@ -68,6 +72,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='how long to wait for every node to come up [s]')
     parser.add_argument('--status-period', type=float, default=1.0, metavar='S',
                         help='how often the live status line is printed when not on a tty [s]')
+    parser.add_argument('--run-id', metavar='ID', default='',
+                        help='the id of this run, given to every node that makes or takes a '
+                             'plan (they take only their own run\'s); default: a new one. '
+                             'Give both machines of a split (--only) run the same id')
     args = parser.parse_args(argv)
     if args.hardware:
         args.sim = False
@@ -82,6 +90,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         parser.error(f'--travel-speed {args.travel_speed}: must be in (0, 0.1] m/s')
     if args.stable_frames < 1:
         parser.error(f'--stable-frames {args.stable_frames}: must be at least 1')
+    from weld_supervisor.options import new_run_id, run_id_problem
+    if args.run_id and run_id_problem(args.run_id):
+        parser.error(run_id_problem(args.run_id))
+    args.run_id = args.run_id or new_run_id()
     return args
 
 

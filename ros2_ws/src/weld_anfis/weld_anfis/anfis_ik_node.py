@@ -24,6 +24,7 @@ from geometry_msgs.msg import Point
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectoryPoint
 from weld_node.node_runner import declare_parameters, run_node
+from weld_node.run_id import RunFilter
 
 from weld_anfis.errors import AnfisError
 from weld_anfis.ik_model import AnfisIK, IKModel, Volume, default_model_file, solve_seam
@@ -44,7 +45,7 @@ class AnfisIkNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('anfis_ik', **kwargs)
-        declare_parameters(self, self.PARAMETERS)
+        values = declare_parameters(self, self.PARAMETERS)
         model_file = self.get_parameter('model_file').value or str(default_model_file())
         arm_file = self.get_parameter('arm_file').value or None
         arm = load_arm(arm_file)
@@ -56,6 +57,9 @@ class AnfisIkNode(Node):
         self.sub = self.create_subscription(SeamPath, SEAM_PATH, self._on_seam,
                                             qos_for(SEAM_PATH))
         self.create_timer(1.0, self._publish_diagnostics)
+        # One weld, one owner: only seams of this node's run are solved.
+        self._runs = RunFilter(values['run_id'], f'SeamPath on {SEAM_PATH}',
+                               self.get_logger().warning)
         self._logged: set[str] = set()
         self._counts = {'seams': 0, 'published': 0, 'refused': 0, 'not_found': 0}
         self._last = {'level': DiagnosticStatus.OK, 'message': 'waiting for a seam',
@@ -82,6 +86,8 @@ class AnfisIkNode(Node):
 
     def _on_seam(self, msg: SeamPath) -> None:
         started = time.perf_counter()
+        if not self._runs.accept(msg.run_id):
+            return
         self._counts['seams'] += 1
         if not msg.found:
             self._counts['not_found'] += 1
@@ -109,6 +115,7 @@ class AnfisIkNode(Node):
         out = JointPath()
         out.header.stamp = msg.header.stamp
         out.header.frame_id = BASE_FRAME
+        out.run_id = msg.run_id
         out.joint_names = list(self.ik.arm.joint_names)
         out.points = [JointTrajectoryPoint(positions=row) for row in sol.q.tolist()]
         out.targets = [Point(x=x, y=y, z=z) for x, y, z in sol.targets.tolist()]
@@ -138,6 +145,7 @@ class AnfisIkNode(Node):
                   'last_max_position_error_m': f'{self._last["max_error_m"]:.3e}',
                   'last_solve_ms': f'{self._last["solve_ms"]:.3f}'}
         values.update({k: str(v) for k, v in self._counts.items()})
+        values.update(run_id=self._runs.run_id, other_run_ignored=str(self._runs.ignored))
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self.get_clock().now().to_msg()

@@ -4,6 +4,7 @@ config/anfis_ik.yaml is tested to hold these defaults.
 """
 
 from weld_node.parameters import ParameterTable, double, integer, string
+from weld_node.run_id import RUN_ID
 
 ANFIS_IK = ParameterTable('anfis_ik', [
     string('model_file', '', "ANFIS model file (JSON from weld-anfis-train); '' = the "
@@ -17,4 +18,5 @@ ANFIS_IK = ParameterTable('anfis_ik', [
             "damped-least-squares Jacobian steps after the ANFIS; 0 = the paper's pure ANFIS"),
     double('max_position_error', 1e-4, 'm', 1e-12, 0.01,
            'refuse a seam when any point has |FK(q) - target| above this'),
+    RUN_ID,
 ], config_file='weld_anfis/config/anfis_ik.yaml')

@@ -22,3 +22,4 @@ weld_driver:
     auto_start: false           # true: execute the first valid plan without /weld/start (once)
     hold_on_fault: true         # after a fault: hold position (true) or torque off (false)
     torque_off_on_shutdown: true  # torque off after arc off on shutdown (arm rests on its weight)
+    run_id: ''                  # the run this node belongs to (set by weld_stack.py); '' = by hand

@@ -29,12 +29,13 @@ from weld_geometry.arm_model import load_arm
 from weld_geometry.errors import ArmFileError
 from weld_geometry.forward_kinematics import forward_transform
 from weld_geometry.rotations import matrix_to_quaternion
-from weld_msgs.cdr import header_stamp
+from weld_msgs.cdr import header_stamp, string_after_header
 from weld_msgs.msg import ExecutionState, TorchState, WeldTrajectory
 from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, START_SERVICE,
                            TCP_POSE, TORCH_STATE, TRAJECTORY, qos_for)
 from weld_node import parent_watch
 from weld_node.node_runner import declare_parameters, run_node
+from weld_node.run_id import RunFilter
 
 from weld_driver import plan_executor as ex
 from weld_driver import torch
@@ -130,6 +131,9 @@ class DriverNode(Node):
         # Started by weld_stack.py: the loss of the supervisor is an e-stop (a fallback to the
         # kernel's SIGTERM, which ends the node the same way: arc off first).
         self._supervisor = parent_watch.expected_parent()
+        # One weld, one owner: only trajectories of this driver's run are taken.
+        self._runs = RunFilter(self.param('run_id'), f'WeldTrajectory on {TRAJECTORY}',
+                               self.get_logger().warning)
         if self._supervisor is not None:
             self.create_timer(parent_watch.WATCH_PERIOD, self._watch_supervisor)
         self.get_logger().info(
@@ -175,6 +179,13 @@ class DriverNode(Node):
 
     # --- callbacks ----------------------------------------------------------------------------
     def _on_trajectory(self, data: bytes) -> None:
+        try:
+            run_id = string_after_header(data)      # read from the raw bytes, like the stamp
+        except ValueError as exc:
+            self.get_logger().error(f'trajectory rejected: not a WeldTrajectory ({exc})')
+            return
+        if not self._runs.accept(run_id):
+            return
         state = self.bus.state
         if state is not None and state.executing:
             stamp = header_stamp(data)
@@ -326,16 +337,21 @@ class DriverNode(Node):
                 ('status_return_level_fixes', str(snap.status_level_fixes)),
                 ('idle_stalls', str(snap.idle_stalls)), ('torque_on', str(snap.torque_on)),
                 ('bus_process_pid', str(snap.pid)), ('bus_process_priority', snap.priority))]
+        plans = DiagnosticStatus(name='weld_driver: plans', level=DiagnosticStatus.OK,
+                                 message=f'run {self._runs.run_id!r}', values=[
+                                     KeyValue(key='run_id', value=self._runs.run_id),
+                                     KeyValue(key='other_run_ignored',
+                                              value=str(self._runs.ignored))])
         t = snap.torch_state if snap is not None else None
         if t is None:
-            arr.status = [bus]
+            arr.status = [bus, plans]
             self.pub_diag.publish(arr)
             return
         torch_status = DiagnosticStatus(name='weld_driver: torch', hardware_id=t.backend,
                                  level=DiagnosticStatus.ERROR if t.state == torch.FAULT
                                  else DiagnosticStatus.OK,
                                  message=t.fault or t.state)
-        arr.status = [bus, torch_status]
+        arr.status = [bus, torch_status, plans]
         self.pub_diag.publish(arr)
 
     def shutdown(self) -> None:

@@ -5,6 +5,7 @@ with are read-only. config/weld_driver.yaml is tested to hold these defaults.
 """
 
 from weld_node.parameters import ParameterTable, boolean, double, integer, string
+from weld_node.run_id import RUN_ID
 
 WELD_DRIVER = ParameterTable('weld_driver', [
     string('port', '/dev/ttyUSB0', 'serial device of the Dynamixel bus (U2D2 / USB-RS485); '
@@ -41,4 +42,5 @@ WELD_DRIVER = ParameterTable('weld_driver', [
             'after a fault hold position (true) or turn torque off (false)'),
     boolean('torque_off_on_shutdown', True, 'turn torque off on shutdown, after the arc is off '
             '(the arm then rests on its own weight)', read_only=True),
+    RUN_ID,
 ], config_file='weld_driver/config/weld_driver.yaml')

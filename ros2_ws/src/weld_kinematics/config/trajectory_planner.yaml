@@ -21,3 +21,4 @@ trajectory_planner:
     tool_path_spacing: 0.002   # [m] tool travel between /weld/planned_tool_path poses
     publish_unchanged: false   # true: plan and publish every JointPath (latency measurements)
     arm_file: ''               # arm description; '' = $WELD_ARM_FILE or the installed arm.yaml
+    run_id: ''                 # the run this node belongs to (set by weld_stack.py); '' = by hand

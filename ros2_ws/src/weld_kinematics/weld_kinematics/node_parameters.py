@@ -5,6 +5,7 @@ what only the node uses. config/trajectory_planner.yaml is tested to hold these 
 """
 
 from weld_node.parameters import ParameterTable, boolean, double, string
+from weld_node.run_id import RUN_ID
 
 from weld_kinematics.trajectory_planner import PARAMETERS as PLANNER_SETTINGS
 
@@ -20,4 +21,5 @@ TRAJECTORY_PLANNER = ParameterTable('trajectory_planner', [
             'latency per camera frame)'),
     string('arm_file', '', "arm description YAML; '' = $WELD_ARM_FILE or the installed "
            'weld_kinematics config/arm.yaml', read_only=True),
+    RUN_ID,
 ], config_file='weld_kinematics/config/trajectory_planner.yaml')

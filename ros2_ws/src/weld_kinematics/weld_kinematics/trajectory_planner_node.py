@@ -30,6 +30,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from weld_msgs.msg import JointPath, WeldTrajectory
 from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, TOOL_PATH, TRAJECTORY, qos_for
 from weld_node.node_runner import declare_parameters, run_node
+from weld_node.run_id import RunFilter
 
 from weld_geometry.arm_model import ArmModel, load_arm
 from weld_geometry.errors import GeometryError
@@ -70,14 +71,16 @@ def _durations(times: np.ndarray) -> list[Duration]:
     return [Duration(sec=s, nanosec=n) for s, n in zip(sec.tolist(), nsec.tolist())]
 
 
-def plan_to_message(plan: WeldPlan, arm: ArmModel, header) -> WeldTrajectory:
-    """The WeldTrajectory of a plan, stamped with header (the JointPath's), field by field.
+def plan_to_message(plan: WeldPlan, arm: ArmModel, header, run_id: str = '') -> WeldTrajectory:
+    """The WeldTrajectory of a plan, stamped with header (the JointPath's), field by field;
+    run_id: the run of the stack it belongs to.
 
     The node publishes trajectory_wire.encode_weld_trajectory() instead (same bytes, ~100x
     faster); this is the reference that encoding is tested against.
     """
     msg = WeldTrajectory()
     msg.header = header
+    msg.run_id = run_id
     traj = JointTrajectory()
     traj.header = header
     traj.joint_names = arm.joint_names
@@ -152,6 +155,9 @@ class TrajectoryPlannerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
                                                qos_for(DIAGNOSTICS))
         self.create_subscription(JointPath, JOINT_PATH, self._on_joint_path, qos_for(JOINT_PATH))
+        # One weld, one owner: only joint paths of this node's run are planned.
+        self._runs = RunFilter(values['run_id'], f'JointPath on {JOINT_PATH}',
+                               self.get_logger().warning)
         self.create_timer(1.0, self._publish_diagnostics)
 
         self._last_input: tuple[np.ndarray, float, PlannerConfig] | None = None
@@ -198,6 +204,8 @@ class TrajectoryPlannerNode(Node):
 
     def _on_joint_path(self, msg: JointPath) -> None:
         started = time.perf_counter()
+        if not self._runs.accept(msg.run_id):
+            return
         try:
             q = joint_path_to_array(msg, self.arm)
             if self._unchanged(q, msg.travel_speed):
@@ -213,7 +221,8 @@ class TrajectoryPlannerNode(Node):
         # Serialised with numpy (trajectory_wire): the same bytes rclpy would make from
         # plan_to_message(), in well under a millisecond instead of tens.
         self._trajectory_pub.publish(encode_weld_trajectory(
-            plan, self.arm.joint_names, header.stamp.sec, header.stamp.nanosec, header.frame_id))
+            plan, self.arm.joint_names, header.stamp.sec, header.stamp.nanosec, header.frame_id,
+            self._runs.run_id))
         self._last_plan_ms = (time.perf_counter() - started) * 1e3
         self._path_pub.publish(plan_to_path(plan, self.arm, header,
                                             self.get_parameter('tool_path_spacing').value))
@@ -240,6 +249,8 @@ class TrajectoryPlannerNode(Node):
         else:
             status.level, status.message = DiagnosticStatus.OK, 'planned'
         values = {f'{k}_count': str(v) for k, v in self._counts.items()}
+        values['run_id'] = self._runs.run_id
+        values['other_run_ignored_count'] = str(self._runs.ignored)
         values['last_plan_ms'] = f'{self._last_plan_ms:.2f}'
         if self._last_plan is not None:
             values.update(travel_speed=f'{self._last_plan.travel_speed:.5f}',

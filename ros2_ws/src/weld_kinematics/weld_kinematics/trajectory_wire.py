@@ -112,13 +112,16 @@ def _points_bytes(plan: WeldPlan, start_offset: int) -> bytes:
 
 
 def encode_weld_trajectory(plan: WeldPlan, joint_names: list[str], stamp_sec: int,
-                           stamp_nanosec: int, frame_id: str = 'base_link') -> bytes:
+                           stamp_nanosec: int, frame_id: str = 'base_link',
+                           run_id: str = '') -> bytes:
     """Serialised weld_msgs/WeldTrajectory of a plan, ready for Publisher.publish(bytes).
 
-    header and trajectory.header carry the stamp [s, ns] and frame_id.
+    header and trajectory.header carry the stamp [s, ns] and frame_id; run_id is the run of
+    the stack the plan belongs to.
     """
     w = _Writer()
     w.header(stamp_sec, stamp_nanosec, frame_id)
+    w.string(run_id)
     w.header(stamp_sec, stamp_nanosec, frame_id)          # trajectory.header
     w.u32(len(joint_names))
     for name in joint_names:

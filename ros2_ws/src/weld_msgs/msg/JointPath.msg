@@ -5,6 +5,7 @@
 # belongs to the same seam point, ordered weld start to weld end.
 
 std_msgs/Header header
+string run_id                                    # the run of the SeamPath it was solved for; '' outside a run
 
 string[] joint_names                             # joint names, in the order of positions
 trajectory_msgs/JointTrajectoryPoint[] points    # positions [rad] only; time_from_start is 0

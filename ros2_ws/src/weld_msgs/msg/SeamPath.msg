@@ -3,8 +3,11 @@
 # header.stamp is the stamp of the source image; header.frame_id is base_link.
 # When found is false, points and image_points are empty and reason says why.
 # points and image_points are parallel: image_points[i] is where points[i] was seen.
+# run_id: the plan messages (SeamPath, JointPath, WeldTrajectory) carry the run that made them;
+# anfis_ik, the planner and the driver take only their own run's (ground truth: '').
 
 std_msgs/Header header
+string run_id                      # the run of the stack this plan belongs to (weld_stack.py's run id); '' outside a run
 
 uint8 ORIENTATION_UNKNOWN=0
 uint8 ORIENTATION_HORIZONTAL=1     # along the image u axis (within 10 deg)

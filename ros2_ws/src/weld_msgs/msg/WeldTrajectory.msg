@@ -7,6 +7,7 @@
 # <= arc_off_time <= the last point's time_from_start.
 
 std_msgs/Header header                      # stamp of the seam image this plan came from
+string run_id                               # the run of the JointPath it was planned from; the driver executes only its own run's
 
 trajectory_msgs/JointTrajectory trajectory  # positions [rad], velocities [rad/s], accelerations [rad/s^2]
 float64 arc_on_time                         # [s] arc strikes (start of the arc-start dwell)

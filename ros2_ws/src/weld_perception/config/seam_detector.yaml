@@ -20,3 +20,4 @@ seam_detector:
     hold_frames: 5              # [frames] frames without a seam that keep the estimate
     seam_image_scale: 0.5       # [1] size of /weld/seam_image relative to the camera image
     diagnostics_period: 1.0     # [s]
+    run_id: ''                  # the run this node belongs to (set by weld_stack.py); '' = by hand

@@ -10,6 +10,7 @@ import dataclasses
 import inspect
 
 from weld_node.parameters import ParameterTable, boolean, double, integer, string
+from weld_node.run_id import RUN_ID
 
 from weld_perception.seam_detector import DetectorConfig
 from weld_perception.temporal_filter import TemporalFilter
@@ -61,6 +62,7 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
     double('seam_image_scale', 0.5, '1', 0.05, 1.0,
            'size of /weld/seam_image relative to the camera image'),
     double('diagnostics_period', 1.0, 's', 0.1, 60.0, 'period of /diagnostics'),
+    RUN_ID,
 ], config_file='weld_perception/config/seam_detector.yaml')
 
 CAMERA_NODE = ParameterTable('camera_node', [

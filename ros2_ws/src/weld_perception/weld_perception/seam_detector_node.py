@@ -219,6 +219,7 @@ class SeamDetectorNode(Node):
         out = SeamPath()
         out.header.stamp = msg.header.stamp
         out.header.frame_id = 'base_link'
+        out.run_id = self.params['run_id']
         out.found = False
         out.reason = f'no detection: {reason}'
         self.seam_pub.publish(out)
@@ -247,6 +248,7 @@ class SeamDetectorNode(Node):
         out = SeamPath()
         out.header.stamp = msg.header.stamp
         out.header.frame_id = 'base_link'
+        out.run_id = self.params['run_id']      # the run this seam is for (one weld, one owner)
         out.found = bool(result.found)
         out.reason = result.reason
         if result.found:

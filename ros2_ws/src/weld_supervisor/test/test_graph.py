@@ -87,3 +87,13 @@ def test_a_missing_executable_is_named():
         executable_path('weld_sim', 'no_such_node')
     with pytest.raises(StackError, match='package weld_nothing is not installed'):
         executable_path('weld_nothing', 'x')
+
+
+def test_the_plan_nodes_get_the_run_id_and_the_recorder_overwrite(tmp_path):
+    from weld_supervisor.graph import RUN_NODES
+    graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap', run_id='run-x',
+                                     record=tmp_path / 'out.mcap', overwrite=True), tmp_path)
+    for spec, overrides in graph:
+        assert (overrides.get('run_id') == 'run-x') == (spec.name in RUN_NODES), spec.name
+    recorder = next(spec for spec, _ in graph if spec.name == 'bag_recorder')
+    assert '--overwrite' in recorder.args

@@ -23,3 +23,11 @@ def test_from_namespace_names_an_option_the_options_do_not_know():
     assert StackOptions.from_namespace(argparse.Namespace(timeout=5.0)).timeout == 5.0
     with pytest.raises(TypeError, match='travel_sped'):
         StackOptions.from_namespace(argparse.Namespace(travel_sped=0.01))
+
+
+def test_a_run_id_is_a_string_every_node_reads_the_same():
+    from weld_supervisor.options import new_run_id, run_id_problem
+    assert run_id_problem(new_run_id()) == ''
+    assert run_id_problem('cell-3.run_7') == ''
+    for bad in ('123', '', '-x', 'a b', 'yes', 'null', 'x' * 65):
+        assert run_id_problem(bad), bad

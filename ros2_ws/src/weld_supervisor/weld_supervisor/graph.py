@@ -11,6 +11,9 @@ from weld_supervisor.processes import NodeSpec
 
 Graph = list[tuple[NodeSpec, dict[str, str]]]   # (process, its -p overrides), in start order
 RELAY_EVENTS = 'relay_events.jsonl'   # relay_guard's log of every relay switch, in the run dir
+# The nodes that make or take a plan message; they get the run id (parameter run_id) and take
+# only their own run's messages (weld_node.run_id).
+RUN_NODES = ('seam_detector', 'anfis_ik', 'trajectory_planner', 'weld_driver')
 
 
 def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
@@ -53,8 +56,14 @@ def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
                                ros_node='bag_player', params=False), {}))
     if options.record:
         graph.append((NodeSpec('bag_recorder', 'weld_bags', 'bag_recorder',
-                               ['-o', str(options.record), '--all'], ros_node='bag_recorder',
+                               ['-o', str(options.record), '--all',
+                                *(['--overwrite'] if options.overwrite else [])],
+                               ros_node='bag_recorder',
                                params=False), {}))
+    if options.run_id:
+        for spec, overrides in graph:
+            if spec.name in RUN_NODES:
+                overrides['run_id'] = options.run_id
     if options.only:
         wanted = set(options.only)
         if 'weld_driver' in wanted:

@@ -30,8 +30,10 @@ class Records:
     relay_switches (wall clock ns, relay, on): what relay_guard wrote to the board.
     """
 
-    def __init__(self):
+    def __init__(self, run_id: str = ''):
         self.lock = threading.Lock()
+        self.run_id = run_id                        # seams and plans of other runs are not ours
+        self.other_run = 0                          # ... and counted here
         self.seam: SeamPath | None = None           # latest found seam
         self.seam_msgs = 0
         self.ground_truth: SeamPath | None = None
@@ -44,14 +46,24 @@ class Records:
         self.torch: list[tuple[int, int, bool]] = []
         self.relay_switches: list[tuple[int, int, bool]] = []
 
+    def _ours(self, msg) -> bool:
+        if msg.run_id == self.run_id:
+            return True
+        self.other_run += 1
+        return False
+
     def add_seam(self, msg: SeamPath):
         with self.lock:
+            if not self._ours(msg):
+                return
             self.seam_msgs += 1
             if msg.found:
                 self.seam = msg
 
     def add_plan(self, msg: WeldTrajectory):
         with self.lock:
+            if not self._ours(msg):
+                return
             self.latest_plan = msg
             self.trajectories[stamp_ns(msg.header.stamp)] = msg
             while len(self.trajectories) > MAX_TRAJECTORIES:

@@ -237,7 +237,8 @@ def write_figure(result: dict, path: pathlib.Path) -> None:
     plt.close(fig)
 
 
-def write_report(records: Records, weld_seam: SeamPath, out_dir: pathlib.Path, started_at_ns: int) -> dict:
+def write_report(records: Records, weld_seam: SeamPath, out_dir: pathlib.Path,
+                 started_at_ns: int) -> dict:
     """Analyse the recorded weld, write summary.json and report.png into out_dir."""
     result = analyse(records, weld_seam, started_at_ns)
     out_dir = pathlib.Path(out_dir)

@@ -4,6 +4,7 @@ safe order (arc off first: e-stop, then the driver, then the other nodes)."""
 
 from __future__ import annotations
 
+import os
 import pathlib
 import signal
 import sys
@@ -16,6 +17,7 @@ from weld_msgs.msg import ExecutionState, SeamPath
 
 from weld_supervisor.monitor import Monitor
 from weld_supervisor.options import StackOptions
+from weld_supervisor.preflight import nodes_already_running
 from weld_supervisor.processes import NodeProcess, NodeSpec
 from weld_supervisor.records import EXEC_NAMES, TORCH_NAMES, Records
 
@@ -30,6 +32,7 @@ EXIT_INTERRUPTED = 130   # Ctrl-C / SIGTERM
 SETTLE_S = 0.5           # [s] a seam must stay stable this long before an automatic start
 STOP_TIMEOUT_S = 8.0     # [s] a child gets this long to end after SIGINT
 LINK_TIMEOUT_S = 10.0    # [s] a simulator gets this long to make its device link
+SPINNER_JOIN_S = 5.0     # [s] the monitor's spinner ends within a spin period; this is a bound
 
 
 class Supervisor:
@@ -45,12 +48,13 @@ class Supervisor:
         # Without the driver in this process group (--only), there is no weld to start or wait
         # for here: the script watches and reports until it is stopped.
         self.driver_here = any(spec.name == 'weld_driver' for spec, _ in commands)
-        self.records = Records()
+        self.records = Records(options.run_id)
         self.interrupted = False
         self.started_at: int | None = None     # [ns] wall clock of the start request
         self.start_requested = False
         self.weld_seam: SeamPath | None = None
         self._stable_since: float | None = None
+        self._up_at = 0                        # [ns] wall clock when every node was up
         self._last_status = ''
         self._last_print = 0.0
 
@@ -64,6 +68,19 @@ class Supervisor:
             if not child.wait_for_link(LINK_TIMEOUT_S):
                 return self._child_failed(child, f'{spec.link()} did not appear')
         return None
+
+    def _refuse_a_second_owner(self, monitor: Monitor) -> int | None:
+        """One weld, one owner: exit 2 when nodes this run would start already run in the
+        ROS domain (another stack; its planner could feed our driver, ours its)."""
+        names = {spec.ros_node for spec, _ in self.commands if spec.ros_node}
+        running = nodes_already_running(monitor, names)
+        if not running:
+            return None
+        domain = os.environ.get('ROS_DOMAIN_ID', '0')
+        print(f'weld_stack: refused to start: weld nodes already run in ROS_DOMAIN_ID {domain}: '
+              f'{", ".join(running)} (another stack?); stop them, or give this run another '
+              'ROS_DOMAIN_ID', file=sys.stderr, flush=True)
+        return EXIT_REFUSED
 
     def _child_failed(self, child: NodeProcess, why: str) -> int:
         print(f'weld_stack: {child.spec.name} {why}; its last output:\n{child.tail()}',
@@ -98,7 +115,9 @@ class Supervisor:
 
     def _stop_children(self, monitor: Monitor | None):
         """Arc off first: e-stop, then the driver, then everything else in reverse order."""
-        if monitor is not None:
+        # Only a run that started its nodes stops them with an e-stop: a run refused because
+        # another stack owns the domain must not e-stop that stack's weld.
+        if monitor is not None and self.children:
             try:
                 monitor.estop(True)
                 time.sleep(0.1)
@@ -180,6 +199,27 @@ class Supervisor:
         print(f'\nweld_stack: seam stable over {seam.frames_used} frames; starting the weld',
               flush=True)
 
+    def _notice_operator_start(self, monitor: Monitor) -> bool:
+        """In operator mode (--hardware, --start operator), take the driver's first EXECUTING
+        state after the nodes came up as the weld's start, so the run then ends like an auto
+        run: exit code, report, --timeout. True once, when the start is noticed."""
+        if self.options.start == 'auto' or self.start_requested:
+            return False
+        r = self.records
+        with r.lock:
+            executing = next((e for e in r.execution if e[0] > self._up_at
+                              and e[1] == ExecutionState.STATE_EXECUTING), None)
+            seam = r.seam
+        if executing is None:
+            return False
+        monitor.image_wanted = True        # the report's picture
+        self.start_requested = True
+        self.started_at = executing[0] - 1
+        self.weld_seam = seam
+        print('\nweld_stack: the weld was started (/weld/start); the run ends with it',
+              flush=True)
+        return True
+
     # --- run --------------------------------------------------------------------------------
     def _on_signal(self, signum, frame):
         self.interrupted = True
@@ -192,14 +232,19 @@ class Supervisor:
         monitor = Monitor(self.records)
         executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(monitor)
-        spinner = threading.Thread(target=self._spin, args=(executor,), daemon=True)
+        stopping = threading.Event()
+        spinner = threading.Thread(target=self._spin, args=(executor, stopping), daemon=True)
         spinner.start()
         code = None
-        print(f'weld_stack: run folder {self.run_dir} (node logs, device links)', flush=True)
         try:
-            code = self._start_children()
+            code = self._refuse_a_second_owner(monitor)
+            if code is None:
+                print(f'weld_stack: run folder {self.run_dir} (node logs, device links); run id '
+                      f'{self.options.run_id}', flush=True)
+                code = self._start_children()
             if code is None:
                 code = self._wait_until_up(monitor)
+            self._up_at = time.time_ns()
             deadline = time.monotonic() + self.options.timeout
             while code is None:
                 time.sleep(0.05)
@@ -212,9 +257,15 @@ class Supervisor:
                     break
                 if self.driver_here:
                     self._maybe_start(monitor)
+                    if self._notice_operator_start(monitor):
+                        deadline = time.monotonic() + self.options.timeout
                 line, _, code = self._status()
                 self._print_status(line)
-                if (code is None and self.driver_here and self.options.start == 'auto'
+                # Auto start: the weld must be done --timeout after the nodes came up. Operator
+                # start: --timeout after the operator's /weld/start (waiting for the operator
+                # is not a timeout: nothing moves until then).
+                timed = self.options.start == 'auto' or self.start_requested
+                if (code is None and self.driver_here and timed
                         and time.monotonic() > deadline):
                     print(f'\nweld_stack: no finished weld after {self.options.timeout:.0f} s',
                           file=sys.stderr)
@@ -223,6 +274,11 @@ class Supervisor:
             if sys.stdout.isatty():
                 print()
             self._stop_children(monitor)
+            # The spinner ends before the context does. A thread still inside the executor when
+            # the context is shut down and the interpreter exits ended this script with
+            # "terminate called without an active exception" (exit 134).
+            stopping.set()
+            spinner.join(timeout=SPINNER_JOIN_S)
             executor.shutdown()
             monitor.destroy_node()
             rclpy.try_shutdown()
@@ -232,14 +288,28 @@ class Supervisor:
         return code
 
     @staticmethod
-    def _spin(executor):
-        try:
-            executor.spin()
-        except (ExternalShutdownException, Exception):
-            pass
+    def _spin(executor, stopping: threading.Event):
+        """Spin the monitor until stopping is set; a callback error (a message that does not
+        deserialise, say) is printed once and the monitor keeps listening."""
+        reported = set()
+        while not stopping.is_set() and executor.context.ok():
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except ExternalShutdownException:
+                return
+            except Exception as exc:  # the monitor must outlive one bad message
+                if not executor.context.ok():
+                    return
+                if type(exc) not in reported:
+                    reported.add(type(exc))
+                    print(f'weld_stack: monitor: {type(exc).__name__}: {exc}', file=sys.stderr,
+                          flush=True)
 
     def _report(self):
         from weld_supervisor import report
+        if self.weld_seam is None:
+            print('weld_stack: no report: no seam of this run was heard', file=sys.stderr)
+            return
         from weld_supervisor.graph import RELAY_EVENTS
         self.records.load_relay_events(self.run_dir / RELAY_EVENTS)
         try:
