@@ -33,7 +33,7 @@ from rclpy.parameter import Parameter
 from weld_node.node_runner import declare_parameters, run_node
 
 from weld_bags import message_types
-from weld_bags.bag_format import COMPRESSION, DEFAULT_CHUNK_SIZE, RecordedQos
+from weld_bags.bag_format import COMPRESSION, RecordedQos
 from weld_bags.bag_writer import BagWriter
 from weld_bags.errors import BagError
 from weld_bags.node_parameters import BAG_RECORDER
@@ -70,10 +70,14 @@ class TopicRecorder:
     :param overwrite: replace an existing output file (default: refuse it)
     """
 
+    # The defaults are the bag_recorder node's (its parameter table), written once.
     def __init__(self, node: Node, output: str | pathlib.Path, topics: Iterable[str] = (),
-                 all_topics: bool = False, compression: str = 'zstd',
-                 chunk_size: int = DEFAULT_CHUNK_SIZE, flush_interval: float = 1.0,
-                 exclude: Iterable[str] = (), overwrite: bool = False):
+                 all_topics: bool = BAG_RECORDER['all'].default,
+                 compression: str = BAG_RECORDER['compression'].default,
+                 chunk_size: int = BAG_RECORDER['chunk_size'].default,
+                 flush_interval: float = BAG_RECORDER['flush_interval'].default,
+                 exclude: Iterable[str] = (),
+                 overwrite: bool = BAG_RECORDER['overwrite'].default):
         self.node = node
         self.topics = [t if t.startswith('/') else '/' + t for t in topics]
         self.all_topics = all_topics

@@ -276,9 +276,13 @@ machine = Torch(make_backend('relay', sys.argv[1]), 0.0, 0.0)
 machine.update(time.monotonic(), True, True)
 machine.update(time.monotonic(), True, True)
 print('arc on', flush=True)
+last = ''
 while True:
     time.sleep(0.005)
-    machine.update(time.monotonic(), True, True)
+    state = machine.update(time.monotonic(), True, True)
+    if state != last:
+        print(f'torch {state} {machine.snapshot().fault}', flush=True)
+        last = state
 '''
 
 
@@ -373,3 +377,14 @@ def test_the_guard_opens_the_relays_and_exits_when_its_parent_dies(spawn, welder
     assert wait_until(lambda: not os.path.exists(f'/proc/{guard_pid}'), 5.0) or \
         'zombie' in open(f'/proc/{guard_pid}/status').read().lower()
     assert 'relay_guard stopping: SIGTERM' in parent.output()
+
+
+def test_kill_9_of_the_guard_is_a_torch_fault_in_the_client(spawn, welder, tmp_path):
+    """The board keeps its state when the guard dies (that needs the hardware e-stop chain),
+    but the driver must know at once: its next refresh fails and the torch goes to FAULT."""
+    guard, link = start_guard(spawn, welder, tmp_path)
+    client = light_the_arc(spawn, welder, link)
+    guard.stop(signal.SIGKILL)
+    assert wait_until(lambda: 'torch FAULT' in client.output(), 10.0), client.output()
+    assert 'write failed' in client.output().split('torch FAULT', 1)[1]
+    assert welder.control(op='state')['arc_on']        # what a real board would do too

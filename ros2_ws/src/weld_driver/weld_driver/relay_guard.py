@@ -241,10 +241,8 @@ class Guard:
         now = self.clock()
         was_closed = self.core.any_closed()
         commands = self.core.force_open(reason, now)
-        try:
-            self.board.write(commands)
-        finally:
-            self._record(commands, 'guard', reason, now)
+        self.board.write(commands)       # raises when the board is gone: nothing is recorded
+        self._record(commands, 'guard', reason, now)
         if was_closed:
             self.log(f'relay_guard: FORCED OPEN relays {",".join(str(r) for r, _ in commands)} '
                      f'(closed were {",".join(map(str, self.core.forced[-1].closed))}): {reason}')

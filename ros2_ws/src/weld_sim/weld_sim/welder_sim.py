@@ -25,10 +25,14 @@ from weld_sim import sim_control
 from weld_driver.torch import GAS_RELAY, RELAY_BAUD, TRIGGER_RELAY, RelayDecoder
 
 
+DRAIN_S = 0.2      # [s] the pty is still read this long after a stop request
+
+
 class Welder:
     """Relay board + welder state, fed with the bytes the driver wrote."""
 
-    def __init__(self, baud_rate: int = RELAY_BAUD):
+    def __init__(self, baud_rate: int = RELAY_BAUD, log=None):
+        self.log = log or (lambda line: None)
         self.decoder = RelayDecoder()
         self.relays = {TRIGGER_RELAY: False, GAS_RELAY: False}
         self.events: list[list] = []
@@ -42,6 +46,9 @@ class Welder:
                 self.arc_without_gas += 1
             if self.relays.get(relay) != on:
                 self.events.append([t, relay, on])
+                # the log keeps the times when the control socket is gone (end of a run)
+                self.log(f'welder_sim: relay {relay} {"closed" if on else "open"} at '
+                         f't={t:.6f} s (monotonic)')
             self.relays[relay] = on
 
     def control(self, req: dict) -> dict:
@@ -65,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--link', help='symlink to the pty slave, e.g. /tmp/weld/ttyTORCH0')
     parser.add_argument('--control', help='Unix socket for state queries (JSON lines)')
     args = parser.parse_args(argv)
-    welder = Welder()
+    welder = Welder(log=lambda line: print(line, flush=True))
     master, slave, name = sim_control.open_pty(args.link)
     server = sim_control.JsonLineServer(args.control, welder.control) if args.control else None
     stop = []
@@ -88,6 +95,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        # A real board keeps listening while it has power: when the whole cell is stopped at
+        # once, the commands written in these last moments (the guard opening the relays)
+        # still arrive and are logged.
+        drain_until = time.monotonic() + DRAIN_S
+        while time.monotonic() < drain_until:
+            if not select.select([master], [], [], max(0.0, drain_until - time.monotonic()))[0]:
+                break
+            try:
+                welder.feed(os.read(master, 4096), time.monotonic())
+            except OSError:
+                break
         if args.link and os.path.islink(args.link):
             os.unlink(args.link)
         if server:
