@@ -105,8 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='weld-anfis-train', description=__doc__.split('\n\n')[0],
         epilog='Writes MODEL, MODEL-stem.report.json and MODEL-stem.report.png.')
-    parser.add_argument('--arm-file', help='arm description YAML (default: weld_kinematics '
-                        'config/arm.yaml or $WELD_ARM_FILE)')
+    parser.add_argument('--arm-file', help='arm description YAML (default: $WELD_ARM_FILE, else '
+                        'weld_geometry config/arm.yaml)')
     parser.add_argument('--out', default=None,
                         help='model file to write (default: ./<arm name>.anfis.json)')
     parser.add_argument('--mfs', type=int, nargs=3, default=list(d.n_mfs), metavar=('NX', 'NY',
