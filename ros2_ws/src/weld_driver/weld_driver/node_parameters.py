@@ -1,11 +1,20 @@
 """The parameter table of the weld_driver node (pure: no rclpy, nothing at import time).
 
+The executor's settings take their defaults from plan_executor.ExecutorParams.
+
 Hardware names (ports, baud rate, servo model, arm file) and what the bus process is started
 with are read-only. config/weld_driver.yaml is tested to hold these defaults.
 """
 
+import dataclasses
+
 from weld_node.parameters import ParameterTable, boolean, double, integer, string
 from weld_node.run_id import RUN_ID
+
+from weld_driver.plan_executor import ExecutorParams
+
+#: The executor's settings take their defaults from ExecutorParams (written once, there).
+_EXECUTOR = {f.name: f.default for f in dataclasses.fields(ExecutorParams)}
 
 WELD_DRIVER = ParameterTable('weld_driver', [
     string('port', '/dev/ttyUSB0', 'serial device of the Dynamixel bus (U2D2 / USB-RS485); '
@@ -27,18 +36,20 @@ WELD_DRIVER = ParameterTable('weld_driver', [
     double('control_rate_hz', 200.0, 'Hz', 100.0, 1000.0, 'control loop rate', read_only=True),
     double('publish_rate_hz', 50.0, 'Hz', 1.0, 200.0,
            'rate of /joint_states and /weld/tcp_pose', read_only=True),
-    double('following_error_limit', 0.1, 'rad', 0.001, 1.0,
+    double('following_error_limit', _EXECUTOR['following_error_limit'], 'rad', 0.001, 1.0,
            'abort (arc off) when |commanded - measured| exceeds this'),
-    double('watchdog_timeout', 0.1, 's', 0.02, 2.0,
+    double('watchdog_timeout', _EXECUTOR['watchdog_timeout'], 's', 0.02, 2.0,
            "arc off and abort when the control loop misses this long; also the servos' own "
            'bus watchdog', read_only=True),
-    double('preflow_time', 0.3, 's', 0.0, 10.0, 'shielding gas before the arc strikes'),
+    double('preflow_time', _EXECUTOR['preflow_time'], 's', 0.0, 10.0,
+           'shielding gas before the arc strikes'),
     double('postflow_time', 0.5, 's', 0.0, 30.0, 'shielding gas after the arc ends'),
-    double('start_tolerance', 0.02, 'rad', 0.001, 0.5,
+    double('start_tolerance', _EXECUTOR['start_tolerance'], 'rad', 0.001, 0.5,
            'further than this from the first point, a slow approach move (arc off) comes '
            'first'),
-    boolean('auto_start', False, 'execute the first valid plan without /weld/start (once)'),
-    boolean('hold_on_fault', True,
+    boolean('auto_start', _EXECUTOR['auto_start'],
+            'execute the first valid plan without /weld/start (once)'),
+    boolean('hold_on_fault', _EXECUTOR['hold_on_fault'],
             'after a fault hold position (true) or turn torque off (false)'),
     boolean('torque_off_on_shutdown', True, 'turn torque off on shutdown, after the arc is off '
             '(the arm then rests on its own weight)', read_only=True),
