@@ -12,8 +12,8 @@ pipe:
   ``('plan', stamp, accepted, text)``, ``('start', n, ok, text)``, ``('stopped',)``.
 
 The interlocks are the same code as before (plan_executor, control_loop, torch), only in this
-process. The process asks for real-time priority (SCHED_FIFO 1, else nice -10, else nothing)
-and says once what it got. The loss of the node (pipe closed, or no heartbeat for
+process. Once set up, the process asks for real-time priority (SCHED_FIFO 1 on every thread,
+else nice -10, else nothing) and says once what it got. The loss of the node (pipe closed, or no heartbeat for
 NODE_TIMEOUT_S) is an e-stop: arc off first, then hold; a closed pipe then ends the process
 (relays open, the servos keep their last goal). Pure Python (no rclpy).
 """
@@ -97,21 +97,34 @@ class BusState:
     pid: int
 
 
-def raise_process_priority(realtime: bool = True) -> tuple[str, str]:
-    """SCHED_FIFO 1 for this process (its threads inherit it), else nice -10, else nothing.
+def _threads() -> list[int]:
+    try:
+        return [int(t) for t in os.listdir('/proc/self/task')]
+    except OSError:
+        return [threading.get_native_id()]
 
-    The loop sleeps most of each period (and waits for replies in select(), not spinning), so
-    it costs the host little. Returns (what it got, why not real-time or '').
+
+def raise_process_priority(realtime: bool = True) -> tuple[str, str]:
+    """SCHED_FIFO 1 for every thread of this process (threads started later inherit it), else
+    nice -10, else nothing.
+
+    Called once the process has imported and set up everything: a real-time process that is
+    still importing numpy would take a core from the software servo bus (and everything else
+    at priority 1) for hundreds of ms. The loop sleeps most of each period (and waits for
+    replies in select(), not spinning), so it costs the host little. Returns (what it got, why
+    not real-time or '').
     """
     why = 'not asked'
     if realtime:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+            for tid in _threads():
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(1))
             return 'SCHED_FIFO 1', ''
         except (OSError, AttributeError) as exc:
             why = f'SCHED_FIFO refused ({exc}); needs CAP_SYS_NICE or an rtprio limit'
     try:
-        os.setpriority(os.PRIO_PROCESS, 0, -10)
+        for tid in _threads():
+            os.setpriority(os.PRIO_PROCESS, tid, -10)
         return 'nice -10', why
     except (OSError, AttributeError) as exc:
         return 'normal', f'{why}; nice -10 refused ({exc})'
@@ -340,7 +353,6 @@ def bus_main(conn, config: BusConfig) -> None:
     # order stays arc off, loop, torque. SIGTERM (kill) ends this process the same way.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     sys.setswitchinterval(0.0005)       # the loop thread gets the lock back quickly
-    priority, why = raise_process_priority(config.realtime)
     try:
         proc = BusProcess(conn, config)
     except DriverError as exc:
@@ -349,6 +361,7 @@ def bus_main(conn, config: BusConfig) -> None:
     except Exception as exc:  # e.g. the arm file: the node reports it and exits
         conn.send(('fatal', f'{type(exc).__name__}: {exc}'))
         return
+    priority, why = raise_process_priority(config.realtime)
     proc.priority = priority
     proc.log('info' if not why else 'warn',
              f'bus process pid {os.getpid()}: priority {priority}' + (f' ({why})' if why else ''))

@@ -1,10 +1,11 @@
-"""The bus loop: a thread that runs the Executor at the control rate. Pure (no rclpy).
+"""The bus loop: a thread that runs the plan Executor at the control rate. Pure (no rclpy).
 
-Each period: sync-read the servos; on a failed read or a hardware error, arc off at once; step
-the Executor; switch the torch (arc first); then torque and sync-write the goal. Callers on
-other threads (the ROS executor) only latch requests (plan, start, e-stop) and read snapshots,
-so nothing here ever blocks a ROS callback. An e-stop also opens the trigger relay directly from
-the caller's thread, before the loop even sees it.
+In the stack it runs inside the driver's bus process (bus_process.py), not in the node. Each
+period: sync-read the servos; on a failed read or a hardware error while a plan runs, arc off at
+once; step the Executor; switch the torch (arc first); then torque and sync-write the goal.
+Callers on other threads (the bus process's pipe thread) only latch requests (plan, start,
+e-stop) and read snapshots. An e-stop also opens the trigger relay directly from the caller's
+thread, before the loop even sees it.
 """
 
 from __future__ import annotations

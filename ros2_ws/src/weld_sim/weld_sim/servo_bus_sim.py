@@ -484,16 +484,21 @@ class PtyBus:
                 pass
 
 
+#: Real-time priority of the simulator: above the driver's bus process (SCHED_FIFO 1), which
+#: stands on the other side of the wire; real servos never wait for the host's CPU.
+SIM_PRIORITY = 2
+
+
 def raise_priority() -> str:
     """Real servos answer within microseconds whatever the host does; a simulator process on
-    a busy host may wait tens of ms for a CPU (the driver's dynamixel_sdk spins on the port
-    while it waits, taking one). Round-robin real-time priority 1 lets the simulator answer at
-    once; it sleeps in select() between packets and spins at most ~0.5 ms per reply, and the
-    kernel's real-time throttling bounds it anyway. Falls back to nice -10, then to nothing.
-    Returns what it got."""
+    a busy host may wait tens of ms for a CPU. Round-robin real-time priority SIM_PRIORITY
+    (above the driver's bus process and anything else of the stack at priority 1) lets the
+    simulator answer at once; it sleeps in select() between packets and spins at most ~0.5 ms
+    per reply, and the kernel's real-time throttling bounds it anyway. Falls back to nice -10,
+    then to nothing. Returns what it got."""
     try:
-        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
-        return 'SCHED_RR 1'
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(SIM_PRIORITY))
+        return f'SCHED_RR {SIM_PRIORITY}'
     except (OSError, AttributeError):
         pass
     try:
@@ -531,7 +536,7 @@ def main(argv: list[str] | None = None) -> int:
                              'file: ids, zero offsets and directions)')
     parser.add_argument('--normal-priority', action='store_true',
                         help='do not raise the process priority (by default real-time '
-                             'round-robin 1, else nice -10, when permitted)')
+                             f'round-robin {SIM_PRIORITY}, else nice -10, when permitted)')
     args = parser.parse_args(argv)
     if args.start_ticks and len(args.start_ticks) != len(args.ids):
         parser.error(f'--start-ticks has {len(args.start_ticks)} values for {len(args.ids)} ids')
