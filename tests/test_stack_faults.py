@@ -266,3 +266,27 @@ def test_interrupted_runs_end_cleanly_every_time(tmp_path):
         assert code == 130, out[-2000:]
         assert 'terminate called' not in out, out[-2000:]
         assert not any(running(pid) for pid in stack.pids().values())
+
+
+def test_a_driver_whose_supervisor_is_gone_stops_by_itself(spawn, bus_sim, welder):
+    """The fallback to the kernel's SIGTERM: a driver started by weld_stack.py (its pid in
+    WELD_STACK_PARENT_PID) that finds another parent takes it as an e-stop and ends."""
+    import shutil
+    stand_in = subprocess.Popen([shutil.which('sleep'), '60'])     # a pid that is not its parent
+    try:
+        driver = spawn('node:weld_driver/weld_driver', '--ros-args', '--params-file',
+                       'ros2_ws/src/weld_driver/config/weld_driver.yaml',
+                       '-p', f'port:={bus_sim.port}', '-p', 'torch_backend:=relay',
+                       '-p', f'torch_port:={welder.port}', name='weld_driver',
+                       env={'WELD_STACK_PARENT_PID': str(stand_in.pid)})
+        deadline = time.monotonic() + 60.0
+        while driver.alive() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        out = driver.output()
+        assert not driver.alive(), out[-3000:]
+        assert f'the supervisor (pid {stand_in.pid}) is gone: e-stop' in out, out[-3000:]
+        assert driver.popen.returncode == 0, out[-3000:]
+        assert welder.control(op='state')['arc_on'] is False
+    finally:
+        stand_in.kill()
+        stand_in.wait()

@@ -128,14 +128,9 @@ class DriverNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / p('publish_rate_hz'), self._publish)
         self.create_timer(1.0, self._publish_diagnostics)
-        # Started by weld_stack.py: the loss of the supervisor is an e-stop (a fallback to the
-        # kernel's SIGTERM, which ends the node the same way: arc off first).
-        self._supervisor = parent_watch.expected_parent()
         # One weld, one owner: only trajectories of this driver's run are taken.
         self._runs = RunFilter(self.param('run_id'), f'WeldTrajectory on {TRAJECTORY}',
                                self.get_logger().warning)
-        if self._supervisor is not None:
-            self.create_timer(parent_watch.WATCH_PERIOD, self._watch_supervisor)
         self.get_logger().info(
             f'weld_driver: bus {p("port")} @ {p("baud_rate")} bit/s, servos '
             f'{[j.servo_id for j in self.arm.joints]}, torch {p("torch_backend")}'
@@ -220,13 +215,13 @@ class DriverNode(Node):
             self.get_logger().error('e-stop: the bus process is gone (its relays are open '
                                     'unless it was killed)')
 
-    def _watch_supervisor(self) -> None:
-        if not parent_watch.parent_gone(self._supervisor):
-            return
-        self.get_logger().error(f'the supervisor (pid {self._supervisor}) is gone: e-stop (arc '
-                                'off, motion held), then shutting down')
+    def supervisor_lost(self) -> None:
+        """The entry script that started this driver is gone (run_node's getppid watch, the
+        fallback to the kernel's SIGTERM): an e-stop (arc off, motion held) before the
+        shutdown."""
+        self.get_logger().error(f'the supervisor (pid {parent_watch.expected_parent()}) is '
+                                'gone: e-stop (arc off, motion held), then shutting down')
         self._on_estop(Bool(data=True))
-        self.context.try_shutdown()
 
     def _on_start(self, request, response):
         # a pipe round trip to the bus process (sub-millisecond when it is alive)
@@ -363,7 +358,7 @@ class DriverNode(Node):
 def main(argv: list[str] | None = None) -> int:
     """The node; argv: the command line with the program name first (None = sys.argv)."""
     return run_node(DriverNode, argv, fatal_errors=(ArmFileError, DriverError),
-                    cleanup=DriverNode.shutdown)
+                    cleanup=DriverNode.shutdown, parent_gone=DriverNode.supervisor_lost)
 
 
 if __name__ == '__main__':

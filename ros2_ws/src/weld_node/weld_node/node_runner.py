@@ -129,7 +129,8 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
              table: ParameterTable | None = None, node_kwargs: dict | None = None,
              fatal_errors: Iterable[type[BaseException]] = (), fatal_code: int = EXIT_FAILED,
              cleanup: Callable[[Node], None] | None = None,
-             finished: Callable[[Node], bool] | None = None, check_help: bool = True) -> int:
+             finished: Callable[[Node], bool] | None = None, check_help: bool = True,
+             parent_gone: Callable[[Node], None] | None = None) -> int:
     """The main() of a node: --help, init, spin, clean shutdown; returns the exit code.
 
     :param node_class: builds the node (called with node_kwargs);
@@ -144,6 +145,8 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
     :param cleanup: called with the node before it is destroyed (arc off, file closed)
     :param finished: called between spins; True ends the node (a player at the bag's end)
     :param check_help: answer -h/--help here (False when an argparse parser already did)
+    :param parent_gone: called with the node when the entry script that started it is gone
+        (weld_node.parent_watch), before the node is shut down (the driver: an e-stop)
     :return: 0 after Ctrl-C, SIGTERM or finished; 2 refused settings; fatal_code or 1
     """
     argv = list(sys.argv if argv is None else argv)
@@ -174,6 +177,8 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
                 if parent_watch.parent_gone(parent):
                     node.get_logger().error(f'the entry script (pid {parent}) is gone: '
                                             'shutting down')
+                    if parent_gone is not None:
+                        parent_gone(node)
                     break
                 executor.spin_once(timeout_sec=parent_watch.WATCH_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
