@@ -64,6 +64,27 @@ def running(pid: int) -> bool:
     return 'zombie' not in status.lower()
 
 
+def descendants(root: int) -> dict[int, str]:
+    """Every living process below root (children, grandchildren...): pid -> command name."""
+    parents, names = {}, {}
+    for stat in pathlib.Path('/proc').glob('[0-9]*/stat'):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        pid = int(stat.parent.name)
+        names[pid] = text[text.index('(') + 1:text.rindex(')')]
+        parents[pid] = int(text[text.rindex(')') + 2:].split()[1])
+    found, frontier = {}, [root]
+    while frontier:
+        parent = frontier.pop()
+        for pid, ppid in parents.items():
+            if ppid == parent and pid not in found:
+                found[pid] = names[pid]
+                frontier.append(pid)
+    return found
+
+
 def subscribe_torch(ros_context, torch_log: list):
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from weld_msgs.msg import TorchState
@@ -160,13 +181,15 @@ def test_one_weld_one_owner_and_a_killed_entry_script_takes_every_child_with_it(
         # kill -9 of the entry script.
         pids = stack.pids()
         assert {'weld_driver', 'relay_guard', 'bag_player'} <= set(pids), pids
+        tree = descendants(stack.popen.pid)      # the nodes and their own children (bus process)
+        assert set(pids.values()) <= set(tree), (pids, tree)
         kill_time = time.monotonic()
         stack.popen.send_signal(signal.SIGKILL)
         stack.wait(30.0)
         deadline = time.monotonic() + 30.0
-        while any(running(pid) for pid in pids.values()) and time.monotonic() < deadline:
+        while any(running(pid) for pid in tree) and time.monotonic() < deadline:
             time.sleep(0.05)
-        left = {name: pid for name, pid in pids.items() if running(pid)}
+        left = {pid: name for pid, name in tree.items() if running(pid)}
         assert not left, f'still running after the entry script was killed: {left}'
         events = [e for e in relay_events(stack.run_folder())
                   if e['relay'] == TRIGGER_RELAY and e['t'] >= kill_time - 30.0]
