@@ -127,3 +127,19 @@ def test_a_bag_that_cannot_feed_the_detector_is_refused(tmp_path):
         check_camera_bag(broken)
     with pytest.raises(StackError, match='not an MCAP file'):
         check_camera_bag(pathlib.Path(__file__))
+
+
+def test_nodes_already_in_the_domain_are_found_by_name(ros_context):
+    import rclpy
+    from weld_supervisor.preflight import nodes_already_running
+    other = rclpy.Context()
+    rclpy.init(context=other)
+    try:
+        stray = rclpy.create_node('stray_planner_probe', context=other)
+        found = nodes_already_running(ros_context.node, {'stray_planner_probe', 'not_there'},
+                                      wait=30.0)
+        assert found == ['stray_planner_probe']
+        assert nodes_already_running(ros_context.node, {'not_there'}, wait=0.3) == []
+        stray.destroy_node()
+    finally:
+        other.try_shutdown()
