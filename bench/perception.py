@@ -10,10 +10,13 @@ one OpenCV thread: one core), and scored against the exact ground truth on the p
 base_link (seam_metrics: centreline error across the joint, end-point error). Then every frame
 of the recorded bags in bags/ (JPEG) is scored the same way (bag_* keys), and both detectors
 are scored on the labelled real photographs in ../shared/real_seams beside the repository when
-it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise). The last line is
-one JSON object.
+it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise), and on the seeded
+hard set of weld_sim.hard_scenes (hard_* and paper_hard_* keys, a reliability table of the
+confidence; --hard-seams 0 --hard-negatives 0 skips it). Photos and the hard set are scored by
+seam_metrics.line_match, the rule of ../shared/real_seams/score.py. The last line is one JSON
+object.
 
-  tools/env.sh python bench/perception.py [--frames 4] [--repeat 5]
+  tools/env.sh python bench/perception.py [--frames 4] [--repeat 5] [--hard-seams 200]
 """
 
 from __future__ import annotations
@@ -32,7 +35,9 @@ from weld_sim import scene_renderer as sr
 from weld_perception.camera_model import load_camera_model
 from weld_perception.paper_pipeline import PaperPipeline
 from weld_perception.seam_detector import SeamDetector
-from weld_perception.seam_metrics import seam_error
+from weld_perception.seam_metrics import (detection_correct, line_match, precision_at,
+                                          reliability_table, seam_error)
+from weld_perception.seam_stream import SeamStream
 
 
 def timed(fn, repeat: int):
@@ -49,7 +54,8 @@ def timed(fn, repeat: int):
 
 def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
     """The detector on every frame of the recorded bags (JPEG q85 frames), against their
-    /ground_truth/seam: as a stream (search, then tracking) and frame by frame (cold)."""
+    /ground_truth/seam: as the node runs it (seam_stream: search, tracking, temporal filter)
+    and frame by frame (cold)."""
     from weld_perception.image_conversion import compressed_to_array, image_to_array
     from weld_bags import BagReader
     out = dict(bag_frames=0, bag_positive_frames=0, bag_found_stream=0, bag_found_cold=0,
@@ -65,14 +71,13 @@ def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
                 images[stamp] = image_to_array(msg)
             elif m.topic == '/ground_truth/seam':
                 truth[stamp] = msg
-        prior = None
+        player = SeamStream(detector)           # the node's policy over the bag's frames
         for stamp in sorted(images):
             gt = truth.get(stamp)
             if gt is None:
                 continue
             image = images[stamp]
-            stream = detector.detect(image) if prior is None else detector.track(image, prior)
-            prior = stream if stream.found else None
+            stream = player.feed(image, stamp[0] + stamp[1] * 1e-9, camera).result
             cold = detector.detect(image)
             out['bag_frames'] += 1
             if not gt.found:
@@ -105,18 +110,6 @@ def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
     return out
 
 
-def line_error_px(endpoints: np.ndarray, label: list) -> tuple[float, float]:
-    """Largest distance [px] of the two labelled points from the detected line, and the angle
-    between them [deg] (the rule of ../shared/real_seams/score.py)."""
-    x1, y1, x2, y2 = (float(v) for v in endpoints)
-    n = max(float(np.hypot(x2 - x1, y2 - y1)), 1e-9)
-    dist = max(abs((x2 - x1) * (y1 - py) - (x1 - px) * (y2 - y1)) / n
-               for px, py in ((label[0], label[1]), (label[2], label[3])))
-    ang = np.degrees(np.arctan2(y2 - y1, x2 - x1) - np.arctan2(label[3] - label[1],
-                                                                label[2] - label[0]))
-    return dist, float(abs((ang + 90.0) % 180.0 - 90.0))
-
-
 def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
     """Both detectors on the labelled real photographs (../shared/real_seams, not in the repo):
     a positive is detected when both labelled points are within 5 px (at a 1280 px long side)
@@ -138,9 +131,10 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
                 continue
             right = False
             if result.found:
-                dist, dang = line_error_px(result.endpoints_px, lab['line_px'])
-                errors.append(dist)
-                right = dist <= 5.0 * max(image.shape[:2]) / 1280.0 and dang <= 5.0
+                match = line_match(result.endpoints_px, lab['line_px'],
+                                   (image.shape[1], image.shape[0]))
+                errors.append(match.dist_px)
+                right = match.ok
                 ok += right
                 if result.confidence >= 0.5:
                     confident.append(right)
@@ -156,6 +150,60 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
     return out
 
 
+def hard_scores(detector, paper, n_seams: int, n_negatives: int) -> tuple[dict, list[str]]:
+    """Both detectors, cold (one full search per image, as on a first frame), on the seeded
+    hard set (weld_sim.hard_scenes: photo-like seams and negatives, 640x480 to 4K), scored by
+    seam_metrics.detection_correct (the rule of ../shared/real_seams/score.py). Returns the
+    keys and the lines of the reliability table (confidence bins of the found answers)."""
+    from weld_sim import hard_scenes as hs
+    specs = hs.hard_set(n_seams, n_negatives)
+    rows = []
+    for spec in tqdm(specs, desc='hard set', unit='image'):
+        frame = hs.render_hard(spec)
+        size = (frame.image.shape[1], frame.image.shape[0])
+        truth = frame.line_px if frame.has_seam else None
+        ours, wall, _ = timed(lambda: detector.detect(frame.image), 1)
+        base = paper.detect(frame.image)
+        rows.append(dict(kind=spec.kind, has_seam=frame.has_seam, found=ours.found,
+                         confidence=float(ours.confidence) if ours.found else 0.0,
+                         ok=detection_correct(ours, truth, size), ms=wall * 1e3,
+                         paper_found=base.found, paper_ok=detection_correct(base, truth, size),
+                         size=size))
+    seams = [r for r in rows if r['has_seam']]
+    negatives = [r for r in rows if not r['has_seam']]
+    found = [r for r in rows if r['found']]
+    conf = np.array([r['confidence'] for r in found])
+    right = np.array([r['ok'] for r in found], bool)
+    table = reliability_table(conf, right)
+    lines = ['hard set reliability (found answers by confidence):',
+             f'{"confidence":>12s} {"count":>6s} {"correct":>8s} {"mean conf":>9s}']
+    for b in table:
+        frac = '-' if b['fraction_correct'] is None else f'{b["fraction_correct"]:.3f}'
+        mean = '-' if b['mean_confidence'] is None else f'{b["mean_confidence"]:.3f}'
+        lines.append(f'{b["lo"]:5.2f}-{b["hi"]:<5.2f}  {b["count"]:6d} {frac:>8s} {mean:>9s}')
+    by_kind = {}
+    for kind in hs.KINDS:
+        sub = [r for r in rows if r['kind'] == kind]
+        if sub:
+            by_kind[kind] = round(float(np.mean([r['ok'] for r in sub])), 3)
+    out = {
+        'hard_images': len(rows), 'hard_seams': len(seams), 'hard_negatives': len(negatives),
+        'hard_detection_rate': round(float(np.mean([r['ok'] for r in seams])), 4)
+        if seams else None,
+        'hard_false_seams': sum(r['found'] for r in negatives),
+        'confidence_precision_at_0_5': precision_at(conf, right, 0.5),
+        'hard_found_wrong': int(sum(r['found'] and not r['ok'] for r in seams)),
+        'hard_correct_by_kind': by_kind,
+        'hard_reliability': [{k: b[k] for k in ('lo', 'hi', 'count', 'fraction_correct')}
+                             for b in table],
+        'hard_ms_median': round(statistics.median(r['ms'] for r in rows), 2) if rows else None,
+        'paper_hard_detection_rate': round(float(np.mean([r['paper_ok'] for r in seams])), 4)
+        if seams else None,
+        'paper_hard_false_seams': sum(r['paper_found'] for r in negatives),
+    }
+    return out, lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--frames', type=int, default=4, help='frames per scene')
@@ -167,32 +215,37 @@ def main() -> None:
                                               / '..' / 'shared' / 'real_seams'),
                         help='folder of the labelled real photographs (labels.json); '
                              "'real_set': 'absent' in the JSON when it is not there")
+    parser.add_argument('--hard-seams', type=int, default=200,
+                        help='scenes with a seam from the seeded hard set (0 with '
+                             '--hard-negatives 0 skips it)')
+    parser.add_argument('--hard-negatives', type=int, default=40,
+                        help='scenes without a seam from the hard set')
     args = parser.parse_args()
     cv2.setNumThreads(1)
     camera = load_camera_model()
     detector, paper = SeamDetector(), PaperPipeline()
     rows = []
     jobs = [(spec, i) for spec in sr.standard_scenes() for i in range(args.frames)]
-    prior = None
+    stream = None
     for spec, index in tqdm(jobs, desc='frames', unit='frame'):
         frame = sr.render_frame(spec, index)
         if index == 0:
-            prior = None
-        # As the node runs on a still scene: a full search on a scene's first frame, then
-        # tracking along the previous frame's seam (falls back to a full search by itself).
-        if prior is None:
-            ours, t_ours, c_ours = timed(lambda: detector.detect(frame.image), args.repeat)
-            cold = (t_ours, c_ours)
-        else:
-            p = prior
-            ours, t_ours, c_ours = timed(lambda: detector.track(frame.image, p), args.repeat)
+            stream = SeamStream(detector)       # a new scene: the node's policy from scratch
+        # What the node does (seam_stream): a full search on a scene's first frame, then
+        # tracking along the last seam, the temporal filter over both. The stream keeps state,
+        # so its step is timed once; a cold search on the same frame is timed besides.
+        step, t_ours, c_ours = timed(lambda: stream.feed(frame.image, frame.time_s, camera), 1)
+        ours = step.result
+        if step.action == 'tracked':
             _, t_cold, c_cold = timed(lambda: detector.detect(frame.image),
                                       max(1, args.repeat // 2))
             cold = (t_cold, c_cold)
-        prior = ours if ours.found else None
+        else:
+            cold = (t_ours, c_ours)
         base, t_paper, c_paper = timed(lambda: paper.detect(frame.image),
                                        max(1, args.repeat // 2))
         row = dict(scene=spec.name, frame=index, flash=frame.flash, has_seam=frame.has_seam,
+                   action=step.outcome,
                    ms=t_ours * 1e3, cpu_ms=c_ours * 1e3, cold_ms=cold[0] * 1e3,
                    cold_cpu_ms=cold[1] * 1e3, paper_ms=t_paper * 1e3,
                    paper_cpu_ms=c_paper * 1e3, found=ours.found,
@@ -215,6 +268,10 @@ def main() -> None:
               f'{r.get("rms_mm", float("nan")):7.3f} {r.get("max_mm", float("nan")):7.3f} '
               f'{r.get("end_mm", float("nan")):7.2f} {r.get("paper_max_mm", float("nan")):9.2f}'
               f'  {"flash " if r["flash"] else ""}{r["reason"]}')
+    hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
+        hard_scores(detector, paper, args.hard_seams, args.hard_negatives)
+    for line in hard_lines:
+        print(line)
     positives = [r for r in rows if r['has_seam']]
     negatives = [r for r in rows if not r['has_seam']]
     scored = [r for r in positives if 'rms_mm' in r]
@@ -230,7 +287,8 @@ def main() -> None:
         per_scene_max[r['scene']] = max(per_scene_max.get(r['scene'], 0.0), r['max_mm'])
     summary = {
         'frames': len(rows), 'image_size': [camera.width, camera.height],
-        'mode': 'stream: full search on the first frame of a scene, then tracking',
+        'mode': 'stream (seam_stream, as the node): full search on the first frame of a '
+                'scene, then tracking, temporal filter',
         'fps': round(1e3 / statistics.median(ms), 1),
         'ms_median': round(statistics.median(ms), 3),
         'ms_mean': round(statistics.mean(ms), 3),
@@ -268,6 +326,7 @@ def main() -> None:
         **(bag_scores(pathlib.Path(args.bags), camera, detector)
            if args.bags and pathlib.Path(args.bags).is_dir() else {}),
         **real_scores(pathlib.Path(args.real), detector, paper),
+        **hard,
         'threads': 1,
         'note': 'shared 2-core machine with other jobs running: timings are noisy',
     }

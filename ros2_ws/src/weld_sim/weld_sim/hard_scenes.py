@@ -61,6 +61,9 @@ STRAIGHT_TOL_PX = 1.5           # [px at 1280 long side] the visible seam stays 
 MAX_GAP_PX_AT_1280 = 24.0       # [px at 1280 long side] widest gap in the image (a closer
                                 # camera is drawn again)
 _GRID = 16                      # [px] undistortion grid step
+TABLE_RADIUS_M = 1.0            # [m] the table's extent around the scene
+FAR_M = 20.0                    # [m] distance of the far wall beyond it
+MAX_TEXTURE_M = 2.2             # [m] largest texture extent of one surface
 
 
 @dataclasses.dataclass(frozen=True)
@@ -308,8 +311,13 @@ def _texture_map(s: np.ndarray, r: np.ndarray) -> sr._PlateMap:
 def _window_coords(s: np.ndarray, r: np.ndarray, mask: np.ndarray):
     """Bounds [m] of the masked coordinates, and the coordinates clipped into them (pixels
     outside the mask belong to another surface: their values are only kept finite)."""
-    b = (float(s[mask].min()) - 0.01, float(s[mask].max()) + 0.01,
-         float(r[mask].min()) - 0.01, float(r[mask].max()) + 0.01)
+    sm, rm = s[mask], r[mask]
+    # at most MAX_TEXTURE_M across (the noise grids grow with it): a surface seen that far
+    # from the scene's centre is a few pixels wide, and clipped texture there is not seen
+    cs, cr = float(np.median(sm)), float(np.median(rm))
+    half = MAX_TEXTURE_M / 2
+    b = (max(float(sm.min()), cs - half) - 0.01, min(float(sm.max()), cs + half) + 0.01,
+         max(float(rm.min()), cr - half) - 0.01, min(float(rm.max()), cr + half) + 0.01)
     s = np.clip(np.nan_to_num(s), b[0], b[1]).astype(np.float32)
     r = np.clip(np.nan_to_num(r), b[2], b[3]).astype(np.float32)
     return s, r, b
@@ -348,7 +356,7 @@ def _albedo(rng, mat: dict, s: np.ndarray, r: np.ndarray, mask: np.ndarray) -> n
     col = col * (1 + 0.05 * grain)[..., None]
     if mat['rust'] > 0:
         rust = sr._fbm(rng, pm, b, (0.025, 0.007, 0.0015), (1.0, 0.6, 0.4))
-        thr = np.quantile(rust[mask], 1 - mat['rust'])
+        thr = np.quantile(rust[mask][::7], 1 - mat['rust'])
         m = np.clip((rust - thr) * 1.5, 0, 1)[..., None]
         tex = 1 + 0.3 * sr._noise_layer(rng, pm, 0.0007, b)[..., None]
         rust_bgr = np.array([0.05, 0.10, 0.20], np.float32) * np.float32(rng.uniform(0.6, 1.4))
@@ -554,8 +562,14 @@ def _shade(rng, scene: _Scene, table: dict, cam: CameraModel, rays: np.ndarray,
     c = cam.translation
     with np.errstate(divide='ignore', invalid='ignore'):
         depth = np.where(rays[..., 2] < 0, np.float32(-c[2]) / rays[..., 2],
-                         np.float32(100.0)).astype(np.float32)       # the table, or the sky
+                         np.float32(np.inf)).astype(np.float32)       # the table
     owner = np.full((h, w), len(scene.surfaces), np.int16)
+    # the table ends TABLE_RADIUS_M from the scene; beyond it a dim far wall (owner -1)
+    far_x = c[0] + depth * rays[..., 0] - scene.target[0]
+    far_y = c[1] + depth * rays[..., 1] - scene.target[1]
+    far = ~(np.hypot(far_x, far_y) < TABLE_RADIUS_M)
+    depth[far] = FAR_M
+    owner[far] = -1
     for i, surf in enumerate(scene.surfaces):
         t = surf.hit(c, rays)
         nearer = t < depth
@@ -571,6 +585,9 @@ def _shade(rng, scene: _Scene, table: dict, cam: CameraModel, rays: np.ndarray,
     seam_sd = np.full((h, w), np.inf, np.float32)     # [m] distance from the seam line
     textures: dict = {}
 
+    wall = owner == -1
+    albedo[wall] = 0.03
+    normal[wall] = -rays[wall]
     # the table, then each surface, in the bounding window of the pixels it owns
     for i in range(len(scene.surfaces) + 1):
         m = owner == i
@@ -701,7 +718,7 @@ def _draw_marks(scene: _Scene, cam: CameraModel, img: np.ndarray) -> None:
 def _clutter(rng, img: np.ndarray, notes: dict) -> None:
     """Clamps and a torch nozzle in view, drawn over the scene (linear radiance)."""
     h, w = img.shape[:2]
-    level = float(np.percentile(img, 90)) + 1e-3
+    level = float(np.percentile(img[::4, ::4], 90)) + 1e-3
     if rng.random() < 0.3:                                    # a C-clamp body from a border
         side = int(rng.integers(4))
         L = rng.uniform(0.15, 0.35) * min(w, h)
@@ -799,7 +816,7 @@ def render_hard(spec: HardSpec) -> HardFrame:
                  ambient=np.float32(rng.uniform(0.005, 0.25)))
     radiance = _shade(rng, scene, table, cam, rays, light)
     # normalise so the median lit point sits at 0.18 at exposure 1
-    ref = float(np.percentile(radiance, 70)) + 1e-6
+    ref = float(np.percentile(radiance[::4, ::4], 70)) + 1e-6
     exposure = 2.0 ** rng.uniform(-3.2, 2.3)
     if spec.clean:
         exposure = 1.0
@@ -819,20 +836,22 @@ def render_hard(spec: HardSpec) -> HardFrame:
     if rng.random() < 0.2:
         cast = np.array([0.7, 1.25, 0.85], np.float32) * rng.uniform(0.8, 1.2, 3)  # green
     img *= cast
-    if (rw, rh) != (out_w, out_h):
-        img = cv2.resize(img, (out_w, out_h), interpolation=cv2.INTER_LINEAR)
+    # the optics' blur and motion blur [px of the output], applied at the render size before
+    # the resize (the same image, a kernel scale**2 times smaller)
     blur = rng.uniform(0.3, 2.2) * max(out_w, out_h) / 1280
-    img = cv2.GaussianBlur(img, (0, 0), blur)
+    img = cv2.GaussianBlur(img, (0, 0), max(0.3, blur * scale))
     motion = 0.0
     if rng.random() < 0.15:
         motion = rng.uniform(3, 12) * max(out_w, out_h) / 1280
-        k = np.zeros((int(motion) * 2 + 1,) * 2, np.float32)
+        m = motion * scale
+        k = np.zeros((int(m) * 2 + 1,) * 2, np.float32)
         a = rng.uniform(0, math.pi)
-        c0 = int(motion)
-        cv2.line(k, (int(c0 - math.cos(a) * motion), int(c0 - math.sin(a) * motion)),
-                 (int(c0 + math.cos(a) * motion), int(c0 + math.sin(a) * motion)), 1.0, 1,
-                 cv2.LINE_AA)
+        c0 = int(m)
+        cv2.line(k, (int(c0 - math.cos(a) * m), int(c0 - math.sin(a) * m)),
+                 (int(c0 + math.cos(a) * m), int(c0 + math.sin(a) * m)), 1.0, 1, cv2.LINE_AA)
         img = cv2.filter2D(img, -1, k / k.sum())
+    if (rw, rh) != (out_w, out_h):
+        img = cv2.resize(img, (out_w, out_h), interpolation=cv2.INTER_LINEAR)
     # sensor: shot + read noise in linear light, then the camera's tone curve, 8 bit, JPEG
     iso = rng.uniform(0.5, 3.0) / max(exposure, 0.3)
     noise = np.random.default_rng([spec.seed, spec.index, 1]).standard_normal(
@@ -840,8 +859,7 @@ def render_hard(spec: HardSpec) -> HardFrame:
     np.clip(img, 0, None, out=img)
     img += noise * np.sqrt(np.float32(0.00002 * iso) + np.float32(0.0004 * iso) * img)
     gamma = rng.uniform(1.8, 2.6)
-    img = np.clip(img, 0, 1) ** np.float32(1 / gamma)
-    image = np.clip(np.rint(img * 255), 0, 255).astype(np.uint8)
+    image = _tone(img, gamma)
     quality = int(rng.integers(30, 96)) if rng.random() < 0.85 else 0
     if quality:
         ok, buf = cv2.imencode('.jpg', image, [cv2.IMWRITE_JPEG_QUALITY, quality])
@@ -870,11 +888,19 @@ def _frame(spec: HardSpec, scene: _Scene, cam: CameraModel, image: np.ndarray,
                      camera=cam_out, conditions=conditions)
 
 
+def _tone(img: np.ndarray, gamma: float) -> np.ndarray:
+    """8-bit image of linear radiance [0..1] through the tone curve x ** (1 / gamma): a
+    4096-entry table indexed by sqrt(x), so that its steps near black stay below 0.2 of an
+    8-bit level (sqrt is much cheaper than a power per pixel)."""
+    lut = np.rint(255 * np.linspace(0, 1, 4096) ** (2 / gamma)).astype(np.uint8)
+    idx = np.sqrt(np.clip(img, 0, 1)) * np.float32(4095) + np.float32(0.5)
+    return lut[idx.astype(np.uint16)]
+
+
 def _finish_clean(spec, scene, cam, img, notes) -> HardFrame:
     if (cam.width, cam.height) != (spec.width, spec.height):
         img = cv2.resize(img, (spec.width, spec.height), interpolation=cv2.INTER_LINEAR)
-    img = np.clip(img, 0, 1) ** np.float32(1 / 2.2)
-    image = np.clip(np.rint(img * 255), 0, 255).astype(np.uint8)
+    image = _tone(img, 2.2)
     return _frame(spec, scene, cam, image, dict(notes, exposure=1.0, clean=True))
 
 
