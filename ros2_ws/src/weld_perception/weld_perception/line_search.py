@@ -306,6 +306,27 @@ class LineSearch:
             ends_inside += bool(np.all(diff <= 0.22))
         return ends_inside == 2
 
+    def clutter(self, cand: _Candidate) -> float:
+        """[1] The largest fraction of confirming profiles along four lines parallel to the
+        candidate, 3 and 6 % of the short side to either side: near 0 beside a joint on plain
+        plates, high in a texture of parallel lines (brushing, streaks, a grating)."""
+        d = (cand.p1 - cand.p0) / max(cand.length, 1e-9)
+        n = np.array([-d[1], d[0]])
+        worst = 0.0
+        for k in (-2, -1, 1, 2):
+            off = k * 0.03 * self.short * n
+            seg = clip_to_image(0.5 * (cand.p0 + cand.p1) + off, d, self.w, self.h, 2.0)
+            if seg is None:
+                continue
+            t = (np.array(seg) - cand.p0 - off) @ d
+            a = cand.p0 + off + max(t.min(), 0.0) * d
+            b = cand.p0 + off + min(t.max(), cand.length) * d
+            if float(np.hypot(*(b - a))) < 0.5 * cand.length:
+                continue
+            _, _, depth, side_diff, _, _, flanks = self.profiles(a, b, cand.sigma)
+            worst = max(worst, float(self.confirms(depth, side_diff, flanks).mean()))
+        return worst
+
     def _inside(self, p: np.ndarray) -> bool:
         return 2.0 <= p[0] <= self.w - 3.0 and 2.0 <= p[1] <= self.h - 3.0
 
@@ -361,14 +382,16 @@ def _same_line(a: _Candidate, b: _Candidate) -> bool:
     return abs((mid - b.p0) @ np.array([-db[1], db[0]])) <= 3.0
 
 
-def confidence_of(cand: _Candidate, runner_up: _Candidate | None, min_len: float) -> float:
+def confidence_of(cand: _Candidate, runner_up: _Candidate | None, min_len: float,
+                  clutter: float = 0.0) -> float:
     """[0..1] from the evidence: each factor is 1 for a clear joint and falls to 0.
 
     Fraction of confirming profiles (0.5 -> 0, 0.9 -> 1), median depth (1 at twice the
     minimum, ~ 30 % darker than the darker side), length (1 at 1.5 x the minimum joint),
     straightness (RMS of the dip centres about the line, against the dip's scale), symmetry of
-    the two flanks (0.35 -> 0, 0.65 -> 1) and the margin over the next distinct candidate (a
-    second line with as much evidence halves it).
+    the two flanks (0.35 -> 0, 0.65 -> 1) and the margin over the next distinct candidate line,
+    accepted or not (a second line with as much evidence halves it), and the clutter of lines
+    parallel to it (``LineSearch.clutter``: 0.2 -> 1, 0.6 -> 0).
     """
     f_confirm = np.clip((cand.frac - 0.5) / 0.4, 0.0, 1.0)
     f_depth = np.clip(cand.depth / 0.3, 0.0, 1.0)
@@ -377,7 +400,8 @@ def confidence_of(cand: _Candidate, runner_up: _Candidate | None, min_len: float
     f_flank = np.clip((cand.flank - 0.35) / 0.3, 0.0, 1.0)
     ratio = runner_up.score / cand.score if runner_up is not None and cand.score > 0 else 0.0
     f_margin = np.clip(1.5 - ratio, 0.5, 1.0)
-    return float(f_confirm * f_depth * f_length * f_straight * f_flank * f_margin)
+    f_clutter = np.clip((0.6 - clutter) / 0.4, 0.0, 1.0)
+    return float(f_confirm * f_depth * f_length * f_straight * f_flank * f_margin * f_clutter)
 
 
 def find_seam(image: np.ndarray, cfg) -> SeamResult:
@@ -405,19 +429,21 @@ def find_seam(image: np.ndarray, cfg) -> SeamResult:
                            'a marker or scratch line on one plate, not a joint')
         else:
             accepted.append(cand)
-            if len(accepted) == 2:
-                break
+            break
     if not accepted:
         return no_seam(reasons[0], NAME)
     best = accepted[0]
-    runner_up = accepted[1] if len(accepted) > 1 else None
+    # the next distinct line with the most evidence, accepted or not: texture of parallel
+    # lines (brushing, streaks) or a shadow beside the joint make the choice less certain
+    others = [c for c in cands if c is not best]
+    runner_up = others[0] if others else None
     poly = order_start_to_end(np.array([best.p0, best.p1]))
     n = np.array([-(poly[1] - poly[0])[1], (poly[1] - poly[0])[0]]) / max(best.length, 1e-9)
     gap = best.width
     result = SeamResult(
         found=True, polyline_px=poly, gap_px=gap,
         orientation=classify_orientation(poly), joint_type=JOINT_UNKNOWN,
-        confidence=confidence_of(best, runner_up, min_len),
+        confidence=confidence_of(best, runner_up, min_len, search.clutter(best)),
         edges_px=(poly - n * gap / 2, poly + n * gap / 2), detector=NAME,
         reason=f'dark line confirmed by {best.frac:.0%} of the profiles along it; joint type '
                'not determined')
