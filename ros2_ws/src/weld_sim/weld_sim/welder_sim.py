@@ -3,7 +3,10 @@
 The driver's torch uses its relay backend on this pty exactly as on /dev/ttyUSB1: the same
 4-byte commands (see weld_driver.torch), so only the port name differs from hardware. The
 simulator keeps the relay states and a timed log of every switch (the time a command's last
-byte would arrive at 9600 baud), and counts arcs struck without shielding gas.
+byte would arrive at 9600 baud), and counts arcs struck without shielding gas. Each switch is
+also printed (its log outlives the control socket), and after a stop request the pty is still
+read for DRAIN_S, so the openings written while a whole cell is stopped at once still land.
+In the stack, relay_guard owns this pty as it would own the real board.
 
 Control socket (``--control``), one JSON object per line::
 
