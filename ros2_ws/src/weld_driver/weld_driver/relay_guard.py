@@ -42,7 +42,10 @@ from weld_node.parent_watch import expected_parent, set_parent_death_signal
 from weld_driver.torch import (GAS_RELAY, RELAY_BAUD, RELAY_REFRESH_PERIOD,
                                RELAY_REFRESH_TIMEOUT, TRIGGER_RELAY, RelayDecoder, relay_command)
 
-MIN_TIMEOUT = 2.0 * RELAY_REFRESH_PERIOD   # [s] below this a punctual driver would trip it
+# [s] Not shorter than the driver's own limit: its relay backend takes a refresh later than
+# RELAY_REFRESH_TIMEOUT as a lost arc (torch FAULT), so a guard that never fires earlier never
+# opens an arc the driver still believes lit.
+MIN_TIMEOUT = RELAY_REFRESH_TIMEOUT
 MAX_TIMEOUT = 1.0                    # [s]
 IDLE_WAKE = 0.1                      # [s] longest select() wait: how often getppid() is checked
 
@@ -283,8 +286,8 @@ class Guard:
                     self.log('relay_guard: the driver closed a relay again after a forced '
                              'opening (its own interlocks decide)')
         reason = self.core.expired(self.clock())
-        if reason:
-            self.force(reason)
+        if reason and not select.select([self.client.master], [], [], 0.0)[0]:
+            self.force(reason)          # (a refresh that has just arrived is read first)
         if self.parent_pid is not None and os.getppid() != self.parent_pid:
             raise GuardStop(f'parent {self.parent_pid} died')
 
