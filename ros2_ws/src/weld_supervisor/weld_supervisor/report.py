@@ -18,7 +18,7 @@ import numpy as np
 from weld_geometry.arm_model import load_arm
 from weld_geometry.forward_kinematics import forward_position
 from weld_geometry.path_metrics import quantization_floor_rms
-from weld_geometry.polyline import distance_to_polyline
+from weld_geometry.polyline import distance_to_polyline, project_to_polyline
 from weld_msgs.msg import ExecutionState, SeamPath
 
 from weld_supervisor.errors import ReportError
@@ -33,20 +33,6 @@ def _seconds(duration) -> float:
 
 def _points(seam) -> np.ndarray:
     return np.array([[p.x, p.y, p.z] for p in seam.points], dtype=float).reshape(-1, 3)
-
-
-def arc_length_coordinate(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Arc-length position [m] along the polyline (M, 3) of the closest point to each point."""
-    a, b = polyline[:-1], polyline[1:]
-    ab = b - a
-    seg_len = np.linalg.norm(ab, axis=1)
-    start = np.concatenate([[0.0], np.cumsum(seg_len)[:-1]])
-    t = np.einsum('nij,ij->ni', points[:, None, :] - a[None], ab) / np.maximum(seg_len ** 2,
-                                                                               1e-30)
-    t = np.clip(t, 0.0, 1.0)
-    dist = np.linalg.norm(points[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2)
-    k = np.argmin(dist, axis=1)
-    return start[k] + t[np.arange(len(points)), k] * seg_len[k]
 
 
 def arc_on_seconds(torch: list[tuple[int, int, bool]],
@@ -122,8 +108,8 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
     else:
         reference = _points(weld_seam) + [0.0, 0.0, arm.contact_tip_to_work]
         reference_name = 'detected seam (no ground truth)'
-    error = distance_to_polyline(tool[weld], reference)
-    along = arc_length_coordinate(tool[weld], reference)
+    projection = project_to_polyline(tool[weld], reference)
+    error, along = projection.distance, projection.arc_length
     speed = float(np.polyfit((js_t[weld] - js_t[weld][0]) * 1e-9, along, 1)[0])
 
     with records.lock:
