@@ -39,6 +39,10 @@ from weld_perception.seam_metrics import (detection_correct, line_match, precisi
                                           reliability_table, seam_error)
 from weld_perception.seam_stream import SeamStream
 
+HARD_SEED = 12      # weld_sim.hard_scenes.HARD_SET_SEED (the set's default seed)
+CONFIDENCE_MAP = pathlib.Path(__file__).resolve().parent.parent / 'ros2_ws' / 'src' \
+    / 'weld_perception' / 'config' / 'confidence_map.yaml'
+
 
 def timed(fn, repeat: int):
     """(result, median wall time [s], median CPU time of this process [s]) of repeat calls."""
@@ -150,11 +154,16 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
     return out
 
 
-def hard_scores(detector, paper, n_seams: int, n_negatives: int) -> tuple[dict, list[str]]:
+def hard_scores(detector, paper, n_seams: int, n_negatives: int,
+                fit_to: pathlib.Path | None = None) -> tuple[dict, list[str]]:
     """Both detectors, cold (one full search per image, as on a first frame), on the seeded
     hard set (weld_sim.hard_scenes: photo-like seams and negatives, 640x480 to 4K), scored by
     seam_metrics.detection_correct (the rule of ../shared/real_seams/score.py). Returns the
-    keys and the lines of the reliability table (confidence bins of the found answers)."""
+    keys and the lines of the reliability table (confidence bins of the found answers).
+
+    The confidence map (weld_perception.confidence) is fitted on the training half (even
+    indices) and scored on the other half, against the raw confidence there; with fit_to the
+    fitted map is written to that file."""
     from weld_sim import hard_scenes as hs
     specs = hs.hard_set(n_seams, n_negatives)
     rows = []
@@ -164,7 +173,8 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int) -> tuple[dict, 
         truth = frame.line_px if frame.has_seam else None
         ours, wall, _ = timed(lambda: detector.detect(frame.image), 1)
         base = paper.detect(frame.image)
-        rows.append(dict(kind=spec.kind, has_seam=frame.has_seam, found=ours.found,
+        rows.append(dict(index=spec.index, kind=spec.kind, has_seam=frame.has_seam,
+                         found=ours.found,
                          confidence=float(ours.confidence) if ours.found else 0.0,
                          ok=detection_correct(ours, truth, size), ms=wall * 1e3,
                          paper_found=base.found, paper_ok=detection_correct(base, truth, size),
@@ -201,7 +211,37 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int) -> tuple[dict, 
         if seams else None,
         'paper_hard_false_seams': sum(r['paper_found'] for r in negatives),
     }
+    out.update(confidence_map_scores(found, len(specs), fit_to))
     return out, lines
+
+
+def confidence_map_scores(found: list[dict], n_images: int,
+                          fit_to: pathlib.Path | None) -> dict:
+    """Fit the confidence map on the found answers of the training half (even indices), score
+    precision at 0.5 on the other half with raw and with mapped confidence."""
+    from weld_perception.confidence import (ConfidenceMapError, fit_isotonic,
+                                            save_confidence_map)
+    train = [r for r in found if r['index'] % 2 == 0]
+    test = [r for r in found if r['index'] % 2 == 1]
+    try:
+        cmap = fit_isotonic([r['confidence'] for r in train], [r['ok'] for r in train],
+                            f'hard set seed {HARD_SEED}, training half (even indices) of '
+                            f'{n_images} images: {len(train)} found answers')
+    except ConfidenceMapError as exc:
+        return {'confidence_map': f'not fitted: {exc}'}
+    if fit_to is not None:
+        save_confidence_map(cmap, fit_to, comment='written by tools/env.sh python '
+                            'bench/perception.py --fit-confidence (refit after a detector '
+                            'change)')
+    raw = np.array([r['confidence'] for r in test])
+    right = np.array([r['ok'] for r in test], bool)
+    return {'confidence_map_knots': len(cmap.raw),
+            'confidence_precision_at_0_5_eval_half_raw': precision_at(raw, right, 0.5),
+            'confidence_precision_at_0_5_eval_half_mapped':
+                precision_at(cmap.apply(raw) if len(raw) else raw, right, 0.5),
+            'confidence_found_at_0_5_eval_half_raw': int(np.sum(raw >= 0.5)),
+            'confidence_found_at_0_5_eval_half_mapped':
+                int(np.sum(cmap.apply(raw) >= 0.5)) if len(raw) else 0}
 
 
 def main() -> None:
@@ -220,6 +260,9 @@ def main() -> None:
                              '--hard-negatives 0 skips it)')
     parser.add_argument('--hard-negatives', type=int, default=40,
                         help='scenes without a seam from the hard set')
+    parser.add_argument('--fit-confidence', action='store_true',
+                        help='write the confidence map fitted on the hard set\'s training half '
+                             'to weld_perception/config/confidence_map.yaml')
     args = parser.parse_args()
     cv2.setNumThreads(1)
     camera = load_camera_model()
@@ -269,7 +312,8 @@ def main() -> None:
               f'{r.get("end_mm", float("nan")):7.2f} {r.get("paper_max_mm", float("nan")):9.2f}'
               f'  {"flash " if r["flash"] else ""}{r["reason"]}')
     hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
-        hard_scores(detector, paper, args.hard_seams, args.hard_negatives)
+        hard_scores(detector, paper, args.hard_seams, args.hard_negatives,
+                    CONFIDENCE_MAP if args.fit_confidence else None)
     for line in hard_lines:
         print(line)
     positives = [r for r in rows if r['has_seam']]
