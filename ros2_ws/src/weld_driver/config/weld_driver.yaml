@@ -6,7 +6,7 @@ weld_driver:
   ros__parameters:
     port: /dev/ttyUSB0          # Dynamixel bus (U2D2 / USB-RS485); the software bus: its --link
     baud_rate: 1000000          # [bit/s]
-    latency_timer_ms: 8.0       # [ms] USB latency timer (reply timeout = 2 x this + 2 ms + wire); hardware: set the adapter to 1, use 1.0
+    latency_timer_ms: 12.0      # [ms] USB latency timer (reply timeout = 2 x this + 2 ms + wire); hardware: set the adapter to 1, use 1.0
     bus_retries: 2              # extra sync reads after a missing/corrupt reply before a fault
     servo_model: XM430-W350     # checked against the model number PING reports
     arm_file: ''                # '' = weld_kinematics config/arm.yaml (ids, offsets, directions, limits)

@@ -20,7 +20,9 @@ WELD_DRIVER = ParameterTable('weld_driver', [
     string('port', '/dev/ttyUSB0', 'serial device of the Dynamixel bus (U2D2 / USB-RS485); '
            "the software bus: its --link", read_only=True),
     integer('baud_rate', 1000000, 'bit/s', 9600, 4500000, 'bus baud rate', read_only=True),
-    double('latency_timer_ms', 8.0, 'ms', 0.0, 32.0,
+    # 12 ms: with 2 retries the software bus may stay silent 80 ms (below watchdog_timeout) before
+    # a read fails; this shared VM stalls a process for 25-60 ms now and then (measured)
+    double('latency_timer_ms', 12.0, 'ms', 0.0, 32.0,
            "USB-serial adapter latency timer (reply timeout = 2 x this + 2 ms + wire); set "
            "the adapter's to match (1 on real hardware)", read_only=True),
     integer('bus_retries', 2, '1', 0, 5,
