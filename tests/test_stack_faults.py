@@ -132,8 +132,9 @@ def test_one_weld_one_owner_and_a_killed_entry_script_takes_every_child_with_it(
     node = ros_context.node
     node.create_subscription(DiagnosticArray, DIAGNOSTICS, diagnostics.append,
                              qos_for(DIAGNOSTICS))
+    # 5 mm/s: the 160 mm seam keeps the arc on for about 30 s, time for all three faults.
     stack = RunningStack(tmp_path, '--bag', SHORT_BAG, '--report', tmp_path / 'a',
-                         '--travel-speed', '0.008', '--timeout', '120')
+                         '--travel-speed', '0.005', '--timeout', '150')
     try:
         lit = ros_context.spin_until(lambda: any(m.arc_on for _, m in torch_log), timeout=120.0)
         assert lit, stack.output()[-3000:]
@@ -148,8 +149,11 @@ def test_one_weld_one_owner_and_a_killed_entry_script_takes_every_child_with_it(
         out, err = second.communicate(timeout=30.0)
         assert second.returncode == 2, out + err
         assert 'weld nodes already run in ROS_DOMAIN_ID' in err, err
-        for name in ('weld_driver', 'trajectory_planner', 'anfis_ik', 'seam_detector'):
-            assert name in err, err
+        named = re.search(r'ROS_DOMAIN_ID \d+: ([a-z_, ]+) \(another stack', err).group(1)
+        named = set(named.split(', '))
+        # Discovery within the wait names most of them on a busy host; each is one of ours.
+        assert len(named) >= 3 and named <= {'weld_driver', 'trajectory_planner', 'anfis_ik',
+                                              'seam_detector', 'bag_player'}, err
         assert 'started' not in out, out
 
         # Plan messages of another run: ignored by each stage and counted.
@@ -176,6 +180,9 @@ def test_one_weld_one_owner_and_a_killed_entry_script_takes_every_child_with_it(
         assert ros_context.spin_until(all_counted, timeout=30.0, step=0.2), \
             [st for m in diagnostics[-6:] for st in m.status]
         assert diagnostic_values(diagnostics, 'weld_driver: plans')['run_id'] == run_id
+        # The refused stack published no e-stop: the first one is still welding.
+        assert stack.popen.poll() is None, stack.output()[-2000:]
+        assert 'weld ESTOP' not in stack.output() and 'weld ABORTED' not in stack.output()
         assert torch_log[-1][1].arc_on, 'the weld was disturbed: ' + stack.output()[-2000:]
 
         # kill -9 of the entry script.

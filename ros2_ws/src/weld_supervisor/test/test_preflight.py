@@ -137,7 +137,7 @@ def test_nodes_already_in_the_domain_are_found_by_name(ros_context):
     try:
         stray = rclpy.create_node('stray_planner_probe', context=other)
         found = nodes_already_running(ros_context.node, {'stray_planner_probe', 'not_there'},
-                                      wait=30.0)
+                                      wait=5.0)
         assert found == ['stray_planner_probe']
         assert nodes_already_running(ros_context.node, {'not_there'}, wait=0.3) == []
         stray.destroy_node()

@@ -137,14 +137,16 @@ def nodes_already_running(node, names: set[str], wait: float = DISCOVERY_WAIT_S,
     """The nodes among names that already run in node's ROS domain, seen within wait [s].
 
     DDS discovery of a remote participant takes a moment; wait is that moment (Fast DDS on one
-    host or a LAN answers well within 1 s). node must be spinning (another thread).
+    host or a LAN answers well within 1 s). The whole wait is taken, so that every node found
+    is named, not only the first one discovered.
     """
     import time
     deadline = time.monotonic() + wait
+    found: set[str] = set()
     while True:
-        found = sorted(names & {name for name, _ in node.get_node_names_and_namespaces()})
-        if found or time.monotonic() >= deadline:
-            return found
+        found |= names & {name for name, _ in node.get_node_names_and_namespaces()}
+        if time.monotonic() >= deadline:
+            return sorted(found)
         time.sleep(step)
 
 
