@@ -267,21 +267,32 @@ def measure_guard_latency(commands: int = 200, spacing: float = 0.02) -> dict:
     backends = {'direct': RelayBackend(str(direct.port)),
                 'guarded': RelayBackend(str(guarded.port))}
     sent = {'direct': [], 'guarded': []}
+    forced = 0
     try:
         time.sleep(0.2)
         for k in range(commands):
             for name in ('direct', 'guarded'):
                 t = time.monotonic()
                 backends[name].set(GAS_RELAY, k % 2 == 0)
-                sent[name].append(t)
+                sent[name].append((t, k % 2 == 0))
                 time.sleep(spacing / 2)
         time.sleep(0.3)
         out = {}
         for name, sim in (('direct', direct), ('guarded', guarded)):
-            arrived = [t for t, relay, _ in sim.events() if relay == GAS_RELAY]
-            n = min(len(arrived), len(sent[name]))
-            lat = (np.array(arrived[-n:]) - 4 * BYTE_TIME - np.array(sent[name][-n:])) * 1e3
-            out[name] = lat
+            # each command is matched with the first switch to its state after it was written
+            # (a forced opening by the guard, when this process was late with a refresh on a
+            # loaded host, is an extra switch and is skipped, and counted)
+            arrived = [(t, on) for t, relay, on in sim.events() if relay == GAS_RELAY]
+            lat, j = [], 0
+            for t_sent, on in sent[name]:
+                while j < len(arrived) and (arrived[j][0] < t_sent or arrived[j][1] != on):
+                    j += 1
+                if j < len(arrived):
+                    lat.append((arrived[j][0] - 4 * BYTE_TIME - t_sent) * 1e3)
+                    j += 1
+            out[name] = np.array(lat)
+        log = folder / 'guarded_guard.log'
+        forced = log.read_text().count('FORCED OPEN') if log.exists() else 0
     finally:
         for backend in backends.values():
             backend.close()
@@ -296,6 +307,7 @@ def measure_guard_latency(commands: int = 200, spacing: float = 0.02) -> dict:
         'guard_added_latency_ms_p50': round(float(np.median(out['guarded'])
                                                   - np.median(out['direct'])), 3),
         'guard_latency_commands': int(len(out['guarded'])),
+        'guard_forced_openings_during_latency_test': forced,
     }
 
 

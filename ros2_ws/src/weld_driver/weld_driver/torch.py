@@ -110,6 +110,7 @@ class RelayBackend:
         self.refresh_period = float(refresh_period)
         self.refresh_timeout = float(refresh_timeout)
         self.refreshes = 0
+        self.refresh_priority = ''
         self._lock = threading.Lock()
         self._closed = {TRIGGER_RELAY: False, GAS_RELAY: False}
         self._last_write = time.monotonic()
@@ -166,10 +167,19 @@ class RelayBackend:
             return lost
 
     def _refresh_loop(self) -> None:
-        try:   # the bus thread's priority, best effort: a late refresh ends the weld
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), -10)
+        # A late refresh ends the weld, and on a loaded host a normal thread can wait tens of
+        # ms for a CPU. This one sleeps between 4-byte writes, so real-time round-robin
+        # priority costs the host nothing; else nice -10; best effort (CAP_SYS_NICE).
+        tid = threading.get_native_id()
+        try:
+            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(1))
+            self.refresh_priority = 'SCHED_RR 1'
         except (OSError, AttributeError):
-            pass
+            try:
+                os.setpriority(os.PRIO_PROCESS, tid, -10)
+                self.refresh_priority = 'nice -10'
+            except (OSError, AttributeError):
+                self.refresh_priority = 'normal'
         while not self._stop.wait(self.refresh_period):
             self.refresh(time.monotonic())
 
