@@ -195,6 +195,28 @@ def alive(pid: int) -> bool:
         return False
 
 
+def descendants(root: int) -> dict[int, str]:
+    """Every living process below root (children, grandchildren: the driver's bus process
+    too): pid -> command name, from /proc."""
+    parents, names = {}, {}
+    for stat in pathlib.Path('/proc').glob('[0-9]*/stat'):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        pid = int(stat.parent.name)
+        names[pid] = text[text.index('(') + 1:text.rindex(')')]
+        parents[pid] = int(text[text.rindex(')') + 2:].split()[1])
+    found, frontier = {}, [root]
+    while frontier:
+        parent = frontier.pop()
+        for pid, ppid in parents.items():
+            if ppid == parent and pid not in found:
+                found[pid] = names[pid]
+                frontier.append(pid)
+    return found
+
+
 def executable(package: str, name: str) -> list[str]:
     return [sys.executable, str(INSTALL / package / 'lib' / package / name)]
 
@@ -510,24 +532,33 @@ def measure_stack_kill(wait_s: float = 10.0) -> dict:
     try:
         run.wait_for_arc(2.0)
         pids = run.pids()
+        tree = descendants(run.popen.pid)      # the nodes and their own children
+        tree.update({pid: name for name, pid in pids.items()})
         folder = run.run_folder()
         t_kill = time.monotonic()
         run.popen.kill()
         run.popen.wait(10)
-        gone = wait_until(lambda: not any(alive(p) for p in pids.values()), wait_s, step=0.02)
+        gone = wait_until(lambda: not any(alive(p) for p in tree), wait_s, step=0.02)
         gone_s = time.monotonic() - t_kill
-        left = sorted(name for name, pid in pids.items() if alive(pid))
+        left = sorted(f'{name} ({pid})' for pid, name in tree.items() if alive(pid))
         # the welder may have been stopped with everything else: its log keeps the times
-        if 'welder_sim' in left:
+        if alive(pids.get('welder_sim', 0)):
             events = (run.welder(op='state') or {}).get('events', [])
         else:
             events = welder_log_events(folder / 'welder_sim.log')
         off = first_trigger_open(events, t_kill)
+        for pid in tree:                       # the benchmark leaves nothing behind
+            if alive(pid):
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except OSError:
+                    pass
     finally:
         run.close()
     return {'arc_off_ms_after_stack_kill': round((off - t_kill) * 1e3, 1) if off else None,
             'processes_left_after_stack_kill': len(left),
             'processes_left_names': left,
+            'processes_watched_after_stack_kill': len(tree),
             'processes_gone_s_after_stack_kill': round(gone_s, 2) if gone else None}
 
 
