@@ -12,11 +12,11 @@ from weld_supervisor.processes import NodeProcess, NodeSpec
 CHILD = '''
 import pathlib, signal, sys, time
 print('child up', flush=True)
-if '--link' in sys.argv:
-    pathlib.Path(sys.argv[sys.argv.index('--link') + 1]).write_text('')
 if 'stubborn' in sys.argv:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+if '--link' in sys.argv:          # last: the test signals the child once the link exists
+    pathlib.Path(sys.argv[sys.argv.index('--link') + 1]).write_text('')
 try:
     time.sleep(60)
 except KeyboardInterrupt:
