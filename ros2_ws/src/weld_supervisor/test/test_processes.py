@@ -15,9 +15,9 @@ print('child up', flush=True)
 if 'stubborn' in sys.argv:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-if '--link' in sys.argv:          # last: the test signals the child once the link exists
-    pathlib.Path(sys.argv[sys.argv.index('--link') + 1]).write_text('')
 try:
+    if '--link' in sys.argv:      # last: the test signals the child once the link exists
+        pathlib.Path(sys.argv[sys.argv.index('--link') + 1]).write_text('')
     time.sleep(60)
 except KeyboardInterrupt:
     print('child stopped', flush=True)
