@@ -42,7 +42,10 @@ TRIGGER_RELAY = 1
 GAS_RELAY = 2
 RELAY_BAUD = 9600
 RELAY_REFRESH_PERIOD = 0.02    # [s] a closed relay's command is re-sent this often
-RELAY_REFRESH_TIMEOUT = 0.06   # [s] relay_guard opens every relay after this long unrefreshed
+# [s] relay_guard opens every relay after this long unrefreshed: 3 refresh periods of slack
+# (a 78 ms gap was seen on the shared 2-core host with 60 ms), and a stalled driver still loses
+# its arc within 100 ms
+RELAY_REFRESH_TIMEOUT = 0.08
 
 
 def relay_command(relay: int, on: bool) -> bytes:
