@@ -52,3 +52,11 @@ def test_bad_maps_are_refused_with_the_values(tmp_path):
         load_confidence_map(tmp_path / 'missing.yaml')
     with pytest.raises(ConfidenceMapError, match='0 confidences'):
         fit_isotonic([], [])
+
+
+def test_the_committed_map_loads_and_is_a_probability():
+    cmap = load_confidence_map()
+    assert 'training half' in cmap.fitted_on
+    grid = np.linspace(0, 1, 11)
+    p = cmap.apply(grid)
+    assert np.all(np.diff(p) >= 0) and p.min() >= 0 and p.max() <= 1
