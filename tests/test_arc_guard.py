@@ -75,11 +75,14 @@ class Stack:
             return False
 
     def weld_until_the_arc_is_on(self, seconds: float = 3.0) -> None:
-        lit = wait_until(lambda: self.popen.poll() is None and 'run folder' in self.output()
-                         and self.arc_on(), 120.0, step=0.2)
-        assert lit, self.output()[-4000:]
+        # a run that ends first (a fault of its own on a busy host) fails at once, with why
+        wait_until(lambda: self.popen.poll() is not None
+                   or ('run folder' in self.output() and self.arc_on()), 120.0, step=0.2)
+        assert self.popen.poll() is None, \
+            f'the run ended before the test: {self.output()[-4000:]}'
+        assert self.arc_on(), f'no arc after 120 s: {self.output()[-4000:]}'
         time.sleep(seconds)
-        assert self.arc_on(), self.output()[-4000:]
+        assert self.arc_on(), f'the arc went off by itself: {self.output()[-4000:]}'
 
     def wait(self, timeout: float) -> int:
         try:
