@@ -13,9 +13,10 @@ pipe:
 
 The interlocks are the same code as before (plan_executor, control_loop, torch), only in this
 process. Once set up, the process asks for real-time priority (SCHED_FIFO 1 on every thread,
-else nice -10, else nothing) and says once what it got. The loss of the node (pipe closed, or no heartbeat for
-NODE_TIMEOUT_S) is an e-stop: arc off first, then hold; a closed pipe then ends the process
-(relays open, the servos keep their last goal). Pure Python (no rclpy).
+else nice -10, else nothing) and says once what it got. The loss of the node is an e-stop: a
+closed pipe (the node died) latches it, arc off first, then hold, and ends the process (relays
+open, the servos keep their last goal); no heartbeat for NODE_TIMEOUT_S (the node hangs)
+aborts a running plan the same way. Pure Python (no rclpy).
 """
 
 from __future__ import annotations
