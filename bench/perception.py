@@ -155,7 +155,8 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
 
 
 def hard_scores(detector, paper, n_seams: int, n_negatives: int,
-                fit_to: pathlib.Path | None = None) -> tuple[dict, list[str]]:
+                fit_to: pathlib.Path | None = None,
+                cache: str = '') -> tuple[dict, list[str]]:
     """Both detectors, cold (one full search per image, as on a first frame), on the seeded
     hard set (weld_sim.hard_scenes: photo-like seams and negatives, 640x480 to 4K), scored by
     seam_metrics.detection_correct (the rule of ../shared/real_seams/score.py). Returns the
@@ -163,12 +164,13 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
 
     The confidence map (weld_perception.confidence) is fitted on the training half (even
     indices) and scored on the other half, against the raw confidence there; with fit_to the
-    fitted map is written to that file."""
+    fitted map is written to that file. With cache, rendered scenes are kept there
+    (hard_scenes.cached_render: the same bytes, keyed by the rendering code)."""
     from weld_sim import hard_scenes as hs
     specs = hs.hard_set(n_seams, n_negatives)
     rows = []
     for spec in tqdm(specs, desc='hard set', unit='image'):
-        frame = hs.render_hard(spec)
+        frame = hs.cached_render(spec, cache) if cache else hs.render_hard(spec)
         size = (frame.image.shape[1], frame.image.shape[0])
         truth = frame.line_px if frame.has_seam else None
         ours, wall, _ = timed(lambda: detector.detect(frame.image), 1)
@@ -260,6 +262,10 @@ def main() -> None:
                              '--hard-negatives 0 skips it)')
     parser.add_argument('--hard-negatives', type=int, default=40,
                         help='scenes without a seam from the hard set')
+    parser.add_argument('--hard-cache', default=str(pathlib.Path(__file__).resolve().parent.parent
+                                                    / 'out' / 'hardset-cache'),
+                        help='folder that keeps the rendered hard set between runs (keyed by '
+                             "the rendering code; '' renders every time)")
     parser.add_argument('--fit-confidence', action='store_true',
                         help='write the confidence map fitted on the hard set\'s training half '
                              'to weld_perception/config/confidence_map.yaml')
@@ -313,7 +319,7 @@ def main() -> None:
               f'  {"flash " if r["flash"] else ""}{r["reason"]}')
     hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
         hard_scores(detector, paper, args.hard_seams, args.hard_negatives,
-                    CONFIDENCE_MAP if args.fit_confidence else None)
+                    CONFIDENCE_MAP if args.fit_confidence else None, args.hard_cache)
     for line in hard_lines:
         print(line)
     positives = [r for r in rows if r['has_seam']]

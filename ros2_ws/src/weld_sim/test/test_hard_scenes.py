@@ -155,3 +155,18 @@ def test_command_line_writes_the_set_and_checks_it(tmp_path, capsys):
     assert hs.main(['--out', str(tmp_path), '--seams', '2', '--negatives', '1',
                     '--check']) == 0
     assert 'bit for bit' in capsys.readouterr().out
+
+
+def test_the_cache_gives_the_same_bytes_and_truth(specs, tmp_path):
+    spec = _small(next(s for s in specs if s.kind == 'fillet'))
+    fresh = hs.render_hard(spec)
+    first = hs.cached_render(spec, tmp_path)                 # renders and writes
+    again = hs.cached_render(spec, tmp_path)                 # reads
+    assert list((tmp_path / hs.source_key()).glob('*.png'))
+    for frame in (first, again):
+        assert np.array_equal(frame.image, fresh.image)
+        np.testing.assert_array_equal(frame.seam_px, fresh.seam_px)
+        np.testing.assert_array_equal(frame.line_px, fresh.line_px)
+        np.testing.assert_array_equal(frame.camera.camera_matrix, fresh.camera.camera_matrix)
+        assert frame.conditions == fresh.conditions and frame.joint_type == fresh.joint_type
+    assert hs.image_hash(again) == hs.image_hash(fresh)

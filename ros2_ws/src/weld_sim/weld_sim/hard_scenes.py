@@ -967,6 +967,59 @@ def _gap_px(scene: _Scene, cam: CameraModel) -> float:
 # --------------------------------------------------------------------------------------------
 # the set on disk
 
+def source_key() -> str:
+    """12 hex digits of the sha256 of the code that renders the set (this module, the
+    renderer's pieces, the camera model): a cache made by other code is never read."""
+    from weld_perception import camera_model
+    h = hashlib.sha256()
+    for module in (sys.modules[__name__], sr, camera_model):
+        h.update(pathlib.Path(module.__file__).read_bytes())
+    h.update(f'{cv2.__version__} {np.__version__}'.encode())
+    return h.hexdigest()[:12]
+
+
+def cached_render(spec: HardSpec, cache_root: str | pathlib.Path) -> HardFrame:
+    """render_hard(spec), kept in cache_root/<source_key()>/ (PNG + JSON, exact values): the
+    same bytes and truth as a fresh render, without the seconds a 4K scene takes."""
+    folder = pathlib.Path(cache_root) / source_key()
+    stem = f'{spec.name}_s{spec.seed}_{spec.width}x{spec.height}{"_clean" if spec.clean else ""}'
+    png, meta = folder / f'{stem}.png', folder / f'{stem}.json'
+    if png.is_file() and meta.is_file():
+        image = cv2.imread(str(png), cv2.IMREAD_COLOR)
+        try:
+            d = json.loads(meta.read_text())
+        except (OSError, json.JSONDecodeError):
+            d = None
+        if image is not None and d is not None and image.shape[:2] == (spec.height, spec.width):
+            cam = d['camera']
+            camera = CameraModel(width=spec.width, height=spec.height,
+                                 camera_matrix=np.array(cam['k']).reshape(3, 3),
+                                 distortion=np.array(cam['d']),
+                                 rotation=np.array(cam['r']).reshape(3, 3),
+                                 translation=np.array(cam['t']), plate_surface_z=0.0,
+                                 camera_name='hard_set')
+            return HardFrame(image=image, seam_px=np.array(d['seam_px'], float).reshape(-1, 2),
+                             line_px=np.array(d['line_px'], float), gap_m=d['gap_m'],
+                             gap_px=d['gap_px'], joint_type=d['joint_type'],
+                             has_seam=d['has_seam'], kind=spec.kind, name=spec.name,
+                             camera=camera, conditions=d['conditions'])
+    frame = render_hard(spec)
+    folder.mkdir(parents=True, exist_ok=True)
+    c = frame.camera
+    d = {'seam_px': frame.seam_px.tolist(), 'line_px': frame.line_px.tolist(),
+         'gap_m': frame.gap_m, 'gap_px': frame.gap_px, 'joint_type': frame.joint_type,
+         'has_seam': frame.has_seam, 'conditions': frame.conditions,
+         'camera': {'k': c.camera_matrix.ravel().tolist(), 'd': c.distortion.tolist(),
+                    'r': c.rotation.ravel().tolist(), 't': c.translation.tolist()}}
+    # written under temporary names and renamed: a reader never sees half a file
+    tmp_png, tmp_meta = png.with_suffix('.tmp.png'), meta.with_suffix('.tmp.json')
+    cv2.imwrite(str(tmp_png), frame.image)
+    tmp_meta.write_text(json.dumps(d))
+    tmp_png.replace(png)
+    tmp_meta.replace(meta)
+    return frame
+
+
 def image_hash(frame: HardFrame) -> str:
     """sha256 of the image bytes and the ground truth JSON."""
     h = hashlib.sha256(frame.image.tobytes())
