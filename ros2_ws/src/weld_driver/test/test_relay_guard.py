@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import sys
 import time
@@ -176,6 +177,8 @@ def test_a_refresh_waiting_in_the_pty_is_read_before_the_timeout_is_judged(tmp_p
         os.write(fd, torch.relay_command(TRIGGER_RELAY, True))
         guard.step(max_wait=1.0)
         os.write(fd, torch.relay_command(TRIGGER_RELAY, True))
+        # (the pty hands bytes over through a kernel work queue: wait until they are there)
+        assert select.select([guard.client.master], [], [], 5.0)[0]
         clock.t += 0.5            # the guard itself was kept off the CPU meanwhile
         guard.step(max_wait=0.0)
         assert board.written == [(TRIGGER_RELAY, True)] and not lines
@@ -202,17 +205,18 @@ def test_the_guard_stops_when_its_parent_is_not_the_one_it_started_with(tmp_path
 @pytest.fixture
 def board_pty():
     """A pty standing in for the board: (slave name, read() -> decoded commands)."""
-    master, slave = os.openpty()
     import tty
+    master, slave = os.openpty()
     tty.setraw(slave)
     decoder = torch.RelayDecoder()
 
     def read(timeout: float = 0.0):
-        import select
+        """Commands until the line has been quiet for 0.1 s after the first (or timeout [s]
+        passed without any): the pty hands bytes over in chunks, through a work queue."""
         out = []
         while select.select([master], [], [], timeout)[0]:
             out += decoder.feed(os.read(master, 4096))
-            timeout = 0.0
+            timeout = 0.1
         return out
     yield os.ttyname(slave), read
     os.close(master)
@@ -251,7 +255,7 @@ def test_a_late_refresh_never_recloses_the_trigger_and_faults_the_torch(board_pt
         assert machine.snapshot().arc_on
         read(1.0)
         backend.refresh(time.monotonic() + 61.0)                # as if this thread had slept
-        assert read() == [(GAS_RELAY, True)]                    # gas (postflow) but no trigger
+        assert read(1.0) == [(GAS_RELAY, True)]                 # gas (postflow) but no trigger
         assert machine.update(time.monotonic(), True, True) == torch.FAULT
         snap = machine.snapshot()
         assert not snap.arc_on and 'relay refresh late' in snap.fault
