@@ -43,14 +43,14 @@ import time
 
 import numpy as np
 
+from weld_supervisor.process_tree import descendants, running, wait_until
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DEFAULT_BAG = ROOT / 'bags' / 'oblique.mcap'     # weld_stack.py's default
 BAG = ROOT / 'bags' / 'horizontal.mcap'      # the arc-guard runs: a slow weld, arc on long
 INSTALL = ROOT / 'ros2_ws' / 'install'
 BYTE_TIME = 10.0 / 9600      # [s] one byte on the relay board's line
 TRIGGER = 1
-
-
 
 
 def cpu_hogs(n: int) -> list[subprocess.Popen]:
@@ -178,43 +178,6 @@ def arc_off_ms_after_servo_loss_hw_latency(repeats: int = 7) -> dict:
 
 
 # --- small helpers ------------------------------------------------------------------------------
-
-def wait_until(predicate, timeout: float, step: float = 0.01) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return bool(predicate())
-
-
-def alive(pid: int) -> bool:
-    try:
-        return 'zombie' not in pathlib.Path(f'/proc/{pid}/status').read_text().lower()
-    except OSError:
-        return False
-
-
-def descendants(root: int) -> dict[int, str]:
-    """Every living process below root (children, grandchildren: the driver's bus process
-    too): pid -> command name, from /proc."""
-    parents, names = {}, {}
-    for stat in pathlib.Path('/proc').glob('[0-9]*/stat'):
-        try:
-            text = stat.read_text()
-        except OSError:
-            continue
-        pid = int(stat.parent.name)
-        names[pid] = text[text.index('(') + 1:text.rindex(')')]
-        parents[pid] = int(text[text.rindex(')') + 2:].split()[1])
-    found, frontier = {}, [root]
-    while frontier:
-        parent = frontier.pop()
-        for pid, ppid in parents.items():
-            if ppid == parent and pid not in found:
-                found[pid] = names[pid]
-                frontier.append(pid)
-    return found
 
 
 def executable(package: str, name: str) -> list[str]:
@@ -426,7 +389,7 @@ class StackRun:
                 self.popen.kill()
                 self.popen.wait(10)
         for pid in self.pids().values():
-            if alive(pid):
+            if running(pid):
                 try:
                     os.killpg(pid, signal.SIGKILL)
                 except OSError:
@@ -538,17 +501,17 @@ def measure_stack_kill(wait_s: float = 10.0) -> dict:
         t_kill = time.monotonic()
         run.popen.kill()
         run.popen.wait(10)
-        gone = wait_until(lambda: not any(alive(p) for p in tree), wait_s, step=0.02)
+        gone = wait_until(lambda: not any(running(p) for p in tree), wait_s, step=0.02)
         gone_s = time.monotonic() - t_kill
-        left = sorted(f'{name} ({pid})' for pid, name in tree.items() if alive(pid))
+        left = sorted(f'{name} ({pid})' for pid, name in tree.items() if running(pid))
         # the welder may have been stopped with everything else: its log keeps the times
-        if alive(pids.get('welder_sim', 0)):
+        if running(pids.get('welder_sim', 0)):
             events = (run.welder(op='state') or {}).get('events', [])
         else:
             events = welder_log_events(folder / 'welder_sim.log')
         off = first_trigger_open(events, t_kill)
         for pid in tree:                       # the benchmark leaves nothing behind
-            if alive(pid):
+            if running(pid):
                 try:
                     os.kill(pid, signal.SIGKILL)
                 except OSError:

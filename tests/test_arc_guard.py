@@ -13,29 +13,13 @@ import sys
 import time
 
 import pytest
+from weld_supervisor.process_tree import running, wait_until
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BAG = ROOT / 'bags' / 'horizontal.mcap'
 ARC_OFF_BOUND_S = 1.0     # generous: bench/faults.py measures the real number
 
 pytestmark = pytest.mark.e2e
-
-
-def wait_until(predicate, timeout: float, step: float = 0.02) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return bool(predicate())
-
-
-def alive(pid: int) -> bool:
-    try:
-        status = pathlib.Path(f'/proc/{pid}/status').read_text()
-    except OSError:
-        return False
-    return 'zombie' not in status.lower()
 
 
 class Stack:
@@ -96,7 +80,7 @@ class Stack:
             self.popen.kill()
             self.popen.wait(10)
         for pid in self.pids().values():
-            if alive(pid):
+            if running(pid):
                 try:
                     os.killpg(pid, signal.SIGKILL)
                 except OSError:
@@ -156,7 +140,7 @@ def test_kill_9_of_the_driver_mid_weld_opens_the_relay_and_the_report_is_truthfu
     assert summary['arc_on_s'] > 2.5                   # not "arc on 0.00 s"
     assert f"arc on               {summary['arc_on_s']:.2f} s" in out
     for name, pid in stack.pids().items():
-        assert not alive(pid), f'{name} (pid {pid}) still runs after the stack exited'
+        assert not running(pid), f'{name} (pid {pid}) still runs after the stack exited'
 
 
 def test_kill_9_of_relay_guard_mid_weld_stops_the_weld_and_the_stack(stack):
@@ -170,7 +154,7 @@ def test_kill_9_of_relay_guard_mid_weld_stops_the_weld_and_the_stack(stack):
     assert code == 1, out[-3000:]
     assert 'relay_guard exited' in out, out[-3000:]
     for name, pid in stack.pids().items():
-        assert not alive(pid), f'{name} (pid {pid}) still runs after the stack exited'
+        assert not running(pid), f'{name} (pid {pid}) still runs after the stack exited'
 
 
 def test_kill_9_of_the_entry_script_leaves_no_process_and_the_relay_open(stack):
@@ -180,8 +164,8 @@ def test_kill_9_of_the_entry_script_leaves_no_process_and_the_relay_open(stack):
     t_kill = time.time_ns()
     stack.popen.kill()
     stack.popen.wait(10)
-    left = wait_until(lambda: not any(alive(pid) for pid in pids.values()), 20.0, step=0.1)
-    still = {name: pid for name, pid in pids.items() if alive(pid)}
+    left = wait_until(lambda: not any(running(pid) for pid in pids.values()), 20.0, step=0.1)
+    still = {name: pid for name, pid in pids.items() if running(pid)}
     # the relay board's own record: the guard opened the trigger on its way out
     events = [json.loads(line) for line in
               (run / 'relay_events.jsonl').read_text().splitlines() if line.strip()]

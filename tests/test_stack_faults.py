@@ -13,6 +13,7 @@ import sys
 import time
 
 import pytest
+from weld_supervisor.process_tree import descendants, running
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHORT_BAG = ROOT / 'bags' / 'horizontal.mcap'
@@ -54,35 +55,6 @@ class RunningStack:
                 self.popen.kill()
                 self.popen.wait(10.0)
             self._out.close()
-
-
-def running(pid: int) -> bool:
-    try:
-        status = pathlib.Path(f'/proc/{pid}/status').read_text()
-    except OSError:
-        return False
-    return 'zombie' not in status.lower()
-
-
-def descendants(root: int) -> dict[int, str]:
-    """Every living process below root (children, grandchildren...): pid -> command name."""
-    parents, names = {}, {}
-    for stat in pathlib.Path('/proc').glob('[0-9]*/stat'):
-        try:
-            text = stat.read_text()
-        except OSError:
-            continue
-        pid = int(stat.parent.name)
-        names[pid] = text[text.index('(') + 1:text.rindex(')')]
-        parents[pid] = int(text[text.rindex(')') + 2:].split()[1])
-    found, frontier = {}, [root]
-    while frontier:
-        parent = frontier.pop()
-        for pid, ppid in parents.items():
-            if ppid == parent and pid not in found:
-                found[pid] = names[pid]
-                frontier.append(pid)
-    return found
 
 
 def subscribe_torch(ros_context, torch_log: list):

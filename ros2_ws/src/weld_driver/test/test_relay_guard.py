@@ -15,6 +15,7 @@ import pytest
 from weld_driver import relay_guard as rg
 from weld_driver import torch
 from weld_driver.torch import GAS_RELAY, TRIGGER_RELAY
+from weld_supervisor.process_tree import wait_until
 
 T0 = 1000.0   # [s] the fake clock's start
 
@@ -288,15 +289,6 @@ while True:
         print(f'torch {state} {machine.snapshot().fault}', flush=True)
         last = state
 '''
-
-
-def wait_until(predicate, timeout: float, step: float = 0.01) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return bool(predicate())
 
 
 def start_guard(spawn, welder, tmp_path, *extra):
