@@ -16,6 +16,7 @@
   <exec_depend>weld_perception</exec_depend>
   <exec_depend>weld_driver</exec_depend>
   <exec_depend>weld_bags</exec_depend>
+  <exec_depend>weld_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-serial</exec_depend>

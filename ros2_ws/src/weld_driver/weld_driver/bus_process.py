@@ -32,6 +32,7 @@ import traceback
 from typing import Callable
 
 import numpy as np
+from weld_node import realtime
 
 from weld_driver import plan_executor as ex
 from weld_driver import torch
@@ -98,14 +99,7 @@ class BusState:
     pid: int
 
 
-def _threads() -> list[int]:
-    try:
-        return [int(t) for t in os.listdir('/proc/self/task')]
-    except OSError:
-        return [threading.get_native_id()]
-
-
-def raise_process_priority(realtime: bool = True) -> tuple[str, str]:
+def raise_process_priority(realtime_wanted: bool = True) -> tuple[str, str]:
     """SCHED_FIFO 1 for every thread of this process (threads started later inherit it), else
     nice -10, else nothing.
 
@@ -115,20 +109,8 @@ def raise_process_priority(realtime: bool = True) -> tuple[str, str]:
     replies in select(), not spinning), so it costs the host little. Returns (what it got, why
     not real-time or '').
     """
-    why = 'not asked'
-    if realtime:
-        try:
-            for tid in _threads():
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(1))
-            return 'SCHED_FIFO 1', ''
-        except (OSError, AttributeError) as exc:
-            why = f'SCHED_FIFO refused ({exc}); needs CAP_SYS_NICE or an rtprio limit'
-    try:
-        for tid in _threads():
-            os.setpriority(os.PRIO_PROCESS, tid, -10)
-        return 'nice -10', why
-    except (OSError, AttributeError) as exc:
-        return 'normal', f'{why}; nice -10 refused ({exc})'
+    return realtime.raise_priority(realtime_wanted, policy=realtime.SCHED_FIFO,
+                                   threads=realtime.process_threads())
 
 
 class BusProcess:

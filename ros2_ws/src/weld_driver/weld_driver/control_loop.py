@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import os
 import threading
 import time
 import traceback
 from typing import Callable
 
 import numpy as np
+from weld_node import realtime
 
 from weld_driver import plan_executor as ex
 from weld_driver.plan_executor import Command, Executor
@@ -43,23 +43,12 @@ class LoopSnapshot:
     plan_stamp: tuple[int, int]
 
 
-def raise_thread_priority(realtime: bool, nice: int) -> str:
+def raise_thread_priority(realtime_wanted: bool, nice: int) -> str:
     """Give the calling thread real-time round-robin priority 1 (realtime), else the nice
     value; best effort (needs CAP_SYS_NICE). A control loop outranks the ROS executor and other
     work on the host: it sleeps most of each period, so it costs them little. Returns what it
     got."""
-    tid = threading.get_native_id()
-    if realtime:
-        try:
-            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(1))
-            return 'SCHED_RR 1'
-        except (OSError, AttributeError):
-            pass
-    try:
-        os.setpriority(os.PRIO_PROCESS, tid, nice)
-        return f'nice {nice}'
-    except (OSError, AttributeError):
-        return 'normal'
+    return realtime.raise_priority(realtime_wanted, nice=nice)[0]
 
 
 class ControlLoop:

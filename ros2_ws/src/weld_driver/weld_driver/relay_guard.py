@@ -37,6 +37,7 @@ import time
 import tty
 from typing import Callable
 
+from weld_node import realtime
 from weld_node.parent_watch import expected_parent, set_parent_death_signal
 
 from weld_driver.torch import (GAS_RELAY, RELAY_BAUD, RELAY_REFRESH_PERIOD,
@@ -210,16 +211,7 @@ def raise_priority() -> str:
     """The guard sleeps in select() and works microseconds per command, so a real-time
     priority costs the host nothing and keeps its timeout honest on a busy machine. Best
     effort (needs CAP_SYS_NICE); returns what it got."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
-        return 'SCHED_RR 1'
-    except (OSError, AttributeError):
-        pass
-    try:
-        os.nice(-10)
-        return 'nice -10'
-    except OSError:
-        return 'normal'
+    return realtime.raise_priority()[0]
 
 
 class Guard:

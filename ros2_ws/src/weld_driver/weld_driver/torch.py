@@ -27,11 +27,11 @@ timing and interlocks are identical.
 from __future__ import annotations
 
 import dataclasses
-import os
 import threading
 import time
 
 from weld_msgs.set_points import set_point_problem
+from weld_node import realtime
 
 from weld_driver.errors import TorchError
 
@@ -173,16 +173,7 @@ class RelayBackend:
         # A late refresh ends the weld, and on a loaded host a normal thread can wait tens of
         # ms for a CPU. This one sleeps between 4-byte writes, so real-time round-robin
         # priority costs the host nothing; else nice -10; best effort (CAP_SYS_NICE).
-        tid = threading.get_native_id()
-        try:
-            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(1))
-            self.refresh_priority = 'SCHED_RR 1'
-        except (OSError, AttributeError):
-            try:
-                os.setpriority(os.PRIO_PROCESS, tid, -10)
-                self.refresh_priority = 'nice -10'
-            except (OSError, AttributeError):
-                self.refresh_priority = 'normal'
+        self.refresh_priority = realtime.raise_priority()[0]
         while not self._stop.wait(self.refresh_period):
             self.refresh(time.monotonic())
 

@@ -55,6 +55,7 @@ import sys
 import time
 
 from weld_driver import control_table as ct
+from weld_node import realtime
 from weld_sim import protocol2 as p2
 from weld_sim import sim_control
 
@@ -496,16 +497,7 @@ def raise_priority() -> str:
     simulator answer at once; it sleeps in select() between packets and spins at most ~0.5 ms
     per reply, and the kernel's real-time throttling bounds it anyway. Falls back to nice -10,
     then to nothing. Returns what it got."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(SIM_PRIORITY))
-        return f'SCHED_RR {SIM_PRIORITY}'
-    except (OSError, AttributeError):
-        pass
-    try:
-        os.nice(-10)
-        return 'nice -10'
-    except OSError:
-        return 'normal'
+    return realtime.raise_priority(policy=realtime.SCHED_RR, level=SIM_PRIORITY)[0]
 
 
 def _int_list(text: str) -> list[int]:
