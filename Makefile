@@ -61,7 +61,7 @@ bags: setup
 
 HARDSET_DIR ?= out/hardset
 hardset: setup
-	$(RUN) python -m weld_sim.hard_scenes --out $(HARDSET_DIR)
+	$(RUN) python -m weld_sim.hard_set_files --out $(HARDSET_DIR)
 
 clean:
 	rm -rf $(VENV) $(WS)/build $(WS)/install $(WS)/log

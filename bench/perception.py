@@ -165,12 +165,13 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
     The confidence map (weld_perception.confidence) is fitted on the training half (even
     indices) and scored on the other half, against the raw confidence there; with fit_to the
     fitted map is written to that file. With cache, rendered scenes are kept there
-    (hard_scenes.cached_render: the same bytes, keyed by the rendering code)."""
+    (hard_set_files.cached_render: the same bytes, keyed by the rendering code)."""
     from weld_sim import hard_scenes as hs
+    from weld_sim import hard_set_files as hf
     specs = hs.hard_set(n_seams, n_negatives)
     rows = []
     for spec in tqdm(specs, desc='hard set', unit='image'):
-        frame = hs.cached_render(spec, cache) if cache else hs.render_hard(spec)
+        frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
         size = (frame.image.shape[1], frame.image.shape[0])
         truth = frame.line_px if frame.has_seam else None
         ours, wall, _ = timed(lambda: detector.detect(frame.image), 1)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from weld_sim import hard_scenes as hs
+from weld_sim import hard_set_files as hf
 from weld_sim.errors import SceneError
 
 
@@ -48,8 +49,8 @@ def test_the_set_list_itself_is_seeded(specs):
 
 def test_rendering_is_bit_for_bit_and_independent_of_order(specs):
     picks = [_small(specs[i]) for i in (3, 1, 17)]
-    first = [hs.image_hash(hs.render_hard(s)) for s in picks]
-    again = [hs.image_hash(hs.render_hard(s)) for s in reversed(picks)][::-1]
+    first = [hf.image_hash(hs.render_hard(s)) for s in picks]
+    again = [hf.image_hash(hs.render_hard(s)) for s in reversed(picks)][::-1]
     assert first == again
     assert len(set(first)) == 3
 
@@ -145,14 +146,14 @@ def test_bad_specs_are_refused_with_the_value():
 
 
 def test_command_line_writes_the_set_and_checks_it(tmp_path, capsys):
-    assert hs.main(['--out', str(tmp_path), '--seams', '2', '--negatives', '1']) == 0
+    assert hf.main(['--out', str(tmp_path), '--seams', '2', '--negatives', '1']) == 0
     lines = (tmp_path / 'truth.jsonl').read_text().splitlines()
     assert len(lines) == 3
     for line in lines:
         truth = json.loads(line)
         image = cv2.imread(str(tmp_path / truth['file']), cv2.IMREAD_COLOR)
         assert image.shape == (truth['height'], truth['width'], 3)
-    assert hs.main(['--out', str(tmp_path), '--seams', '2', '--negatives', '1',
+    assert hf.main(['--out', str(tmp_path), '--seams', '2', '--negatives', '1',
                     '--check']) == 0
     assert 'bit for bit' in capsys.readouterr().out
 
@@ -160,13 +161,13 @@ def test_command_line_writes_the_set_and_checks_it(tmp_path, capsys):
 def test_the_cache_gives_the_same_bytes_and_truth(specs, tmp_path):
     spec = _small(next(s for s in specs if s.kind == 'fillet'))
     fresh = hs.render_hard(spec)
-    first = hs.cached_render(spec, tmp_path)                 # renders and writes
-    again = hs.cached_render(spec, tmp_path)                 # reads
-    assert list((tmp_path / hs.source_key()).glob('*.png'))
+    first = hf.cached_render(spec, tmp_path)                 # renders and writes
+    again = hf.cached_render(spec, tmp_path)                 # reads
+    assert list((tmp_path / hf.source_key()).glob('*.png'))
     for frame in (first, again):
         assert np.array_equal(frame.image, fresh.image)
         np.testing.assert_array_equal(frame.seam_px, fresh.seam_px)
         np.testing.assert_array_equal(frame.line_px, fresh.line_px)
         np.testing.assert_array_equal(frame.camera.camera_matrix, fresh.camera.camera_matrix)
         assert frame.conditions == fresh.conditions and frame.joint_type == fresh.joint_type
-    assert hs.image_hash(again) == hs.image_hash(fresh)
+    assert hf.image_hash(again) == hf.image_hash(fresh)
