@@ -18,7 +18,6 @@
   <exec_depend>weld_msgs</exec_depend>
   <exec_depend>weld_node</exec_depend>
   <exec_depend>weld_geometry</exec_depend>
-  <exec_depend>weld_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-serial</exec_depend>
 
