@@ -19,9 +19,12 @@ JSON keys; main() runs the ones asked for (all by default) and prints one JSON o
   horizontal bag at 10 mm/s): ``estop`` (the normal path, the baseline), ``driver_kill``
   (kill -9 of weld_driver mid-weld, with the servos' Bus Watchdog and the report's arc time
   against the welder's), ``driver_group_kill`` (the same for the node and its bus process at
-  once: only relay_guard is left to open the relay) and ``stack_kill`` (kill -9 of the entry script mid-weld, with the
-  processes left). Goals: arc_off_ms_after_driver_kill <= 100,
+  once: only relay_guard is left to open the relay) and ``stack_kill`` (kill -9 of the entry
+  script mid-weld, with the processes left). Goals: arc_off_ms_after_driver_kill <= 100,
   arc_off_ms_after_stack_kill <= 200, processes_left_after_stack_kill == 0.
+- ``bad_params_refused``: weld_stack.py --params with a typo, a string for a double, an
+  out-of-range value and wire_feed_speed 0: how many are refused (exit 2, the key named) before
+  any node starts. Goal: all.
 
 The machine is shared (2 cores, other work running): timings are noisy, the tail most of all.
 Each run claims a ROS_DOMAIN_ID of its own (weld_supervisor.ros_domain).
@@ -431,6 +434,40 @@ def measure_estop_baseline() -> dict:
     return {'arc_off_ms_after_estop': round((off - t_pub) * 1e3, 1) if off else None}
 
 
+#: The settings of issue 13 item 6 that used to weld at the defaults or fail late: each must be
+#: refused (exit 2, the key named) before any process starts.
+BAD_SETTINGS = {
+    'typo': ({'trajectory_planner': {'ros__parameters': {'travel_sped': 0.01}}}, 'travel_sped'),
+    'wrong_type': ({'trajectory_planner': {'ros__parameters': {'travel_speed': 'fast'}}},
+                   'travel_speed'),
+    'out_of_range': ({'weld_driver': {'ros__parameters': {'control_rate_hz': 20.0}}},
+                     'control_rate_hz'),
+    'wire_feed_zero': ({'trajectory_planner': {'ros__parameters': {'wire_feed_speed': 0.0}}},
+                       'wire_feed_speed'),
+}
+
+
+def bad_params_refused() -> dict:
+    """weld_stack.py --params FILE for each bad setting: refused (exit 2, the key in the
+    message) with no node process started; the time to the refusal."""
+    import yaml
+    refused, seconds = 0, []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, (content, key) in BAD_SETTINGS.items():
+            path = pathlib.Path(tmp) / f'{name}.yaml'
+            path.write_text(yaml.safe_dump(content))
+            start = time.monotonic()
+            out = subprocess.run([sys.executable, str(ROOT / 'weld_stack.py'), '--params',
+                                  str(path), '--report', str(pathlib.Path(tmp) / 'report')],
+                                 capture_output=True, text=True, timeout=300, cwd=ROOT)
+            seconds.append(time.monotonic() - start)
+            text = out.stdout + out.stderr
+            if out.returncode == 2 and key in text and not re.search(r'started \S+ \(pid', text):
+                refused += 1
+    return {'bad_params_refused': refused, 'bad_params_cases': len(BAD_SETTINGS),
+            'bad_params_refusal_s_max': round(max(seconds), 2)}
+
+
 def servo_side(run: StackRun, t_kill: float, timeout: float = 3.0) -> dict:
     """Did every servo's Bus Watchdog trip (stop it where it is) after the driver died, and
     when [ms after t_kill, polled every 5 ms through the bus's control socket]?"""
@@ -534,6 +571,7 @@ MEASUREMENTS = {
     'driver_kill': measure_driver_kill,
     'driver_group_kill': measure_driver_group_kill,
     'stack_kill': measure_stack_kill,
+    'bad_params_refused': bad_params_refused,
 }
 
 
