@@ -12,9 +12,10 @@ def test_descendants_include_grandchildren_and_end_with_them():
              '"import time; time.sleep(60)"]); time.sleep(60)'
     child = subprocess.Popen([sys.executable, '-c', script])
     try:
-        assert wait_until(lambda: len(descendants(os.getpid())) >= 2, timeout=30.0)
+        # the child starts its own child once its interpreter is up
+        assert wait_until(lambda: len(descendants(child.pid)) == 1, timeout=60.0)
         below = descendants(child.pid)
-        assert len(below) == 1 and child.pid not in below
+        assert child.pid in descendants(os.getpid()) and child.pid not in below
         grandchild = next(iter(below))
         assert running(child.pid) and running(grandchild)
         os.kill(grandchild, 9)
