@@ -46,6 +46,7 @@ import time
 
 import numpy as np
 
+from weld_supervisor.background_run import BackgroundRun
 from weld_supervisor.process_tree import descendants, running, wait_until
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -346,58 +347,23 @@ def measure_driver_stall(trials: int = 5) -> dict:
 
 # --- whole-stack measurements -------------------------------------------------------------------
 
-class StackRun:
+class StackRun(BackgroundRun):
     """weld_stack.py in the background on a slow weld; its pids, run folder and welder."""
 
     def __init__(self, label: str):
         self.folder = pathlib.Path(tempfile.mkdtemp(prefix=f'bench_faults_{label}_'))
-        self.log = self.folder / 'weld_stack.log'
-        self._out = open(self.log, 'w')
-        self.popen = subprocess.Popen(
-            [sys.executable, str(ROOT / 'weld_stack.py'), '--bag', str(BAG), '--report',
-             str(self.folder / 'report'), '--travel-speed', '0.01', '--timeout', '150'],
-            stdout=self._out, stderr=subprocess.STDOUT, cwd=ROOT)
-
-    def output(self) -> str:
-        self._out.flush()
-        return self.log.read_text(errors='replace')
-
-    def pids(self) -> dict[str, int]:
-        return {n: int(p) for n, p in re.findall(r'started (\S+) \(pid (\d+)\)', self.output())}
-
-    def run_folder(self) -> pathlib.Path | None:
-        match = re.search(r'run folder (\S+)', self.output())
-        return pathlib.Path(match.group(1)) if match else None
-
-    def welder(self, **request) -> dict | None:
-        run = self.run_folder()
-        return welder_request(run / 'welder.sock', **request) if run else None
-
-    def arc_on(self) -> bool:
-        state = self.welder(op='state')
-        return bool(state and state['arc_on'])
+        super().__init__(ROOT / 'weld_stack.py', self.folder / 'weld_stack.log', '--bag', BAG,
+                         '--report', self.folder / 'report', '--travel-speed', '0.01',
+                         '--timeout', '150')
 
     def wait_for_arc(self, settle: float) -> None:
         if not wait_until(lambda: self.popen.poll() is None and self.arc_on(), 150.0, 0.1):
             raise RuntimeError(f'the weld never lit the arc:\n{self.output()[-3000:]}')
         time.sleep(settle)
 
-    def close(self) -> None:
+    def close(self, grace: float = 60.0) -> None:
         """Nothing of the run is left running, whatever happened."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(60)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(10)
-        for pid in self.pids().values():
-            if running(pid):
-                try:
-                    os.killpg(pid, signal.SIGKILL)
-                except OSError:
-                    pass
-        self._out.close()
+        super().close(grace)
 
 
 def welder_arc_seconds(events) -> float:

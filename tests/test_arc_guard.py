@@ -6,13 +6,12 @@ from __future__ import annotations
 import json
 import os
 import pathlib
-import re
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
+
+from weld_supervisor.background_run import BackgroundRun
 from weld_supervisor.process_tree import running, wait_until
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -22,41 +21,13 @@ ARC_OFF_BOUND_S = 1.0     # generous: bench/faults.py measures the real number
 pytestmark = pytest.mark.e2e
 
 
-class Stack:
+class Stack(BackgroundRun):
     """weld_stack.py in the background (slow weld), its processes and its welder."""
 
     def __init__(self, tmp_path: pathlib.Path):
-        self.log = tmp_path / 'weld_stack.log'
         self.report = tmp_path / 'report'
-        self._out = open(self.log, 'w')
-        self.popen = subprocess.Popen(
-            [sys.executable, str(ROOT / 'weld_stack.py'), '--bag', str(BAG), '--report',
-             str(self.report), '--travel-speed', '0.01', '--timeout', '120'],
-            stdout=self._out, stderr=subprocess.STDOUT, cwd=ROOT)
-
-    def output(self) -> str:
-        if not self._out.closed:
-            self._out.flush()
-        return self.log.read_text(errors='replace')
-
-    def pids(self) -> dict[str, int]:
-        return {name: int(pid) for name, pid in
-                re.findall(r'started (\S+) \(pid (\d+)\)', self.output())}
-
-    def run_folder(self) -> pathlib.Path:
-        match = re.search(r'run folder (\S+)', self.output())
-        assert match, self.output()
-        return pathlib.Path(match.group(1))
-
-    def welder(self, **request) -> dict:
-        from weld_sim.sim_control import request as send
-        return send(self.run_folder() / 'welder.sock', **request)
-
-    def arc_on(self) -> bool:
-        try:
-            return bool(self.welder(op='state')['arc_on'])
-        except (OSError, ValueError, AssertionError):
-            return False
+        super().__init__(ROOT / 'weld_stack.py', tmp_path / 'weld_stack.log', '--bag', BAG,
+                         '--report', self.report, '--travel-speed', '0.01', '--timeout', '120')
 
     def weld_until_the_arc_is_on(self, seconds: float = 3.0) -> None:
         # a run that ends first (a fault of its own on a busy host) fails at once, with why
@@ -67,26 +38,6 @@ class Stack:
         assert self.arc_on(), f'no arc after 120 s: {self.output()[-4000:]}'
         time.sleep(seconds)
         assert self.arc_on(), f'the arc went off by itself: {self.output()[-4000:]}'
-
-    def wait(self, timeout: float) -> int:
-        try:
-            return self.popen.wait(timeout)
-        finally:
-            self.close()
-
-    def close(self) -> None:
-        """Never leave a process of the run behind, whatever the test found."""
-        if self.popen.poll() is None:
-            self.popen.kill()
-            self.popen.wait(10)
-        for pid in self.pids().values():
-            if running(pid):
-                try:
-                    os.killpg(pid, signal.SIGKILL)
-                except OSError:
-                    pass
-        if not self._out.closed:
-            self._out.close()
 
 
 @pytest.fixture

@@ -12,6 +12,8 @@ import time
 
 import pytest
 
+from weld_supervisor.background_run import BackgroundRun
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BAGS = ROOT / 'bags'
 NEGATIVE = ('no_joint', 'empty_table')
@@ -107,35 +109,6 @@ def test_refuses_to_start_on_a_missing_calibration_file(tmp_path):
     assert 'Traceback' not in result.stderr
 
 
-class RunningStack:
-    """weld_stack.py started in the background; its output goes to a file the test can read."""
-
-    def __init__(self, tmp_path: pathlib.Path, *args):
-        self.log = tmp_path / 'weld_stack.log'
-        self._out = open(self.log, 'w')
-        self.popen = subprocess.Popen([sys.executable, str(ROOT / 'weld_stack.py'),
-                                       *map(str, args)], stdout=self._out,
-                                      stderr=subprocess.STDOUT, text=True, cwd=ROOT)
-
-    def output(self) -> str:
-        if not self._out.closed:
-            self._out.flush()
-        return self.log.read_text()
-
-    def run_folder(self) -> pathlib.Path:
-        match = re.search(r'run folder (\S+)', self.output())
-        assert match, self.output()
-        return pathlib.Path(match.group(1))
-
-    def wait(self, timeout: float) -> int:
-        try:
-            return self.popen.wait(timeout)
-        finally:
-            if self.popen.poll() is None:
-                self.popen.kill()
-            self._out.close()
-
-
 def weld_until_the_arc_is_on(tmp_path, ros_context, torch_log):
     from weld_msgs.msg import TorchState
     from weld_msgs.qos import TORCH_STATE
@@ -144,8 +117,9 @@ def weld_until_the_arc_is_on(tmp_path, ros_context, torch_log):
         TorchState, TORCH_STATE, lambda m: torch_log.append((time.monotonic(), m)),
         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    stack = RunningStack(tmp_path, '--bag', BAGS / 'horizontal.mcap', '--report', tmp_path,
-                         '--travel-speed', '0.01', '--timeout', '90')
+    stack = BackgroundRun(ROOT / 'weld_stack.py', tmp_path / 'weld_stack.log', '--bag',
+                          BAGS / 'horizontal.mcap', '--report', tmp_path, '--travel-speed', '0.01',
+                          '--timeout', '90')
     lit = ros_context.spin_until(lambda: any(m.arc_on for _, m in torch_log), timeout=90.0)
     assert lit, stack.output()[-3000:]
     return stack

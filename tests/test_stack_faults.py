@@ -13,6 +13,8 @@ import sys
 import time
 
 import pytest
+
+from weld_supervisor.background_run import BackgroundRun
 from weld_supervisor.process_tree import descendants, running
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -22,39 +24,9 @@ TRIGGER_RELAY = 1
 pytestmark = pytest.mark.e2e
 
 
-class RunningStack:
-    """weld_stack.py started in the background; its output goes to a file the test reads."""
-
-    def __init__(self, tmp_path: pathlib.Path, *args, env=None, name='weld_stack'):
-        self.log = tmp_path / f'{name}.log'
-        self._out = open(self.log, 'w')
-        self.popen = subprocess.Popen([sys.executable, str(ROOT / 'weld_stack.py'),
-                                       *map(str, args)], stdout=self._out,
-                                      stderr=subprocess.STDOUT, text=True, cwd=ROOT,
-                                      env=dict(os.environ, **(env or {})))
-
-    def output(self) -> str:
-        if not self._out.closed:
-            self._out.flush()
-        return self.log.read_text()
-
-    def run_folder(self) -> pathlib.Path:
-        match = re.search(r'run folder (\S+)', self.output())
-        assert match, self.output()
-        return pathlib.Path(match.group(1))
-
-    def pids(self) -> dict[str, int]:
-        return {name: int(pid) for name, pid in
-                re.findall(r'started (\S+) \(pid (\d+)\)', self.output())}
-
-    def wait(self, timeout: float) -> int:
-        try:
-            return self.popen.wait(timeout)
-        finally:
-            if self.popen.poll() is None:
-                self.popen.kill()
-                self.popen.wait(10.0)
-            self._out.close()
+def RunningStack(tmp_path: pathlib.Path, *args, name: str = 'weld_stack') -> BackgroundRun:
+    """weld_stack.py ARGS in the background, its output in tmp_path/NAME.log."""
+    return BackgroundRun(ROOT / 'weld_stack.py', tmp_path / f'{name}.log', *args)
 
 
 def subscribe_torch(ros_context, torch_log: list):
