@@ -119,7 +119,9 @@ def test_layout_is_rosbag2s(tmp_path):
     assert channel.metadata['offered_qos_profiles'].startswith(
         '- history: unknown\n  depth: 0\n  reliability: best_effort\n  durability: volatile\n')
     assert message.log_time == 5_000_000_123 and message.publish_time == 5_000_000_000
-    assert message.data == serialize_message(_image())
+    # rclpy leaves CDR alignment padding uninitialised; the writer zeroes it
+    from sensor_msgs.msg import Image
+    assert message.data == message_types.zero_cdr_padding(serialize_message(_image()), Image)
     assert [m.name for m in metas] == ['rosbag2', 'rosbag2']     # at open and at close
     first = rb.parse_bag_metadata(metas[0].metadata['serialized_metadata'])
     final = rb.parse_bag_metadata(metas[1].metadata['serialized_metadata'])

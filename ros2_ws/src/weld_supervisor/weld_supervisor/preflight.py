@@ -129,7 +129,7 @@ def _check_calibration(options: StackOptions):
     return camera
 
 
-DISCOVERY_WAIT_S = 1.5   # [s] how long the graph is watched for nodes of another stack
+DISCOVERY_WAIT_S = 3.0   # [s] how long the graph is watched for nodes of another stack
 
 
 def nodes_already_running(node, names: set[str], wait: float = DISCOVERY_WAIT_S,
@@ -137,8 +137,9 @@ def nodes_already_running(node, names: set[str], wait: float = DISCOVERY_WAIT_S,
     """The nodes among names that already run in node's ROS domain, seen within wait [s].
 
     DDS discovery of a remote participant takes a moment; wait is that moment (Fast DDS on one
-    host or a LAN answers well within 1 s). The whole wait is taken, so that every node found
-    is named, not only the first one discovered.
+    host or a LAN usually answers within 1 s, but 1.5 s once missed a whole welding stack on a
+    loaded host). The whole wait is taken, so that every node found is named, not only the
+    first one discovered.
     """
     import time
     deadline = time.monotonic() + wait
