@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/WeldTrajectory.msg"
   "msg/TorchState.msg"
   "msg/ExecutionState.msg"
+  "msg/TrackingCorrection.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs
 )
 

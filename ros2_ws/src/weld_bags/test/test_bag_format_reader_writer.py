@@ -48,6 +48,7 @@ def _messages_of_every_type():
         'weld_msgs/msg/WeldTrajectory': samples.weld_trajectory(),
         'weld_msgs/msg/TorchState': samples.torch_state(),
         'weld_msgs/msg/ExecutionState': samples.execution_state(),
+        'weld_msgs/msg/TrackingCorrection': samples.tracking_correction(),
         'nav_msgs/msg/Path': Path(header=samples.header(),
                                   poses=[PoseStamped(header=samples.header(), pose=Pose())]),
         'sensor_msgs/msg/JointState': JointState(header=samples.header(), name=samples.JOINTS,

@@ -43,6 +43,7 @@ from weld_driver.servo_bus import ServoBus, joint_servos
 NODE_TIMEOUT_S = 1.0       # [s] no heartbeat from the node this long: e-stop (arc off, hold)
 BUS_RETRY_PERIOD_S = 1.0   # [s] between attempts to open and set up the servo bus
 STOP_TIMEOUT_S = 5.0       # [s] the node waits this long for the bus process to stop
+EXIT_DEADLINE_S = 3.0      # [s] a bus process told to stop has ended by then, or exits anyway
 
 
 @dataclasses.dataclass
@@ -123,6 +124,7 @@ class BusProcess:
         self._stop = threading.Event()
         self._heartbeat = time.monotonic()
         self._node_lost = ''
+        self._parent = os.getppid()
         self._torque_off = config.torque_off_on_shutdown
         from weld_geometry.arm_model import load_arm
         self.arm = load_arm(config.arm_file or None)
@@ -308,6 +310,9 @@ class BusProcess:
                 self.open_bus()
             if self.loop is not None:
                 self.loop.supervise()
+            if os.getppid() != self._parent:    # the node died and the pipe did not say so
+                self.node_lost(f'the node process (pid {self._parent}) is gone', final=True)
+                break
             if now - self._heartbeat > NODE_TIMEOUT_S:
                 self.node_lost(f'no heartbeat from the node for {NODE_TIMEOUT_S:.1f} s',
                                final=False)
@@ -349,7 +354,18 @@ def bus_main(conn, config: BusConfig) -> None:
     proc.log('info' if not why else 'warn',
              f'bus process pid {os.getpid()}: priority {priority}' + (f' ({why})' if why else ''))
     signal.signal(signal.SIGTERM, lambda *_: proc._stop.set())
+    threading.Thread(target=_exit_after_stop, args=(proc._stop,), name='weld_driver_bus_exit',
+                     daemon=True).start()
     proc.run()
+
+
+def _exit_after_stop(stop: threading.Event) -> None:
+    """Nothing of the bus process outlives its stop by more than EXIT_DEADLINE_S: should the
+    shutdown hang (a pipe nobody reads, a port that does not close), the process exits anyway.
+    The arc does not depend on it: relay_guard opens the relays when the refresh stops."""
+    stop.wait()
+    time.sleep(EXIT_DEADLINE_S)
+    os._exit(3)
 
 
 class BusClient:

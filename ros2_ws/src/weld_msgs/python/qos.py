@@ -9,7 +9,10 @@ Installed beside the generated message modules as ``weld_msgs.qos``.
   reliable and transient-local with depth 1, so a node or `ros2 topic echo` that starts late
   still gets the latest one.
 - Operator e-stop: reliable, transient-local, depth 1 (latched semantics).
-- High-rate feedback (joint states, TCP pose): reliable, volatile, depth 10.
+- High-rate feedback (joint states, TCP pose, tracking corrections): reliable, volatile,
+  depth 10.
+- The seam tracked during the weld: sensor data (the newest measurement is the one that
+  counts; a late one is worth nothing).
 """
 
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
@@ -29,6 +32,8 @@ IMAGE_COMPRESSED = '/camera/image_raw/compressed'
 CAMERA_INFO = '/camera/camera_info'
 SEAM_PATH = '/weld/seam_path'
 SEAM_IMAGE = '/weld/seam_image'
+SEAM_TRACKED = '/weld/seam_tracked'
+TRACKING_CORRECTION = '/weld/tracking_correction'
 GROUND_TRUTH_SEAM = '/ground_truth/seam'
 JOINT_PATH = '/weld/joint_path'
 TRAJECTORY = '/weld/trajectory'
@@ -47,6 +52,8 @@ TOPICS = {
     CAMERA_INFO: ('sensor_msgs/msg/CameraInfo', SENSOR),
     SEAM_PATH: ('weld_msgs/msg/SeamPath', LATCHED),
     SEAM_IMAGE: ('sensor_msgs/msg/Image', SENSOR),
+    SEAM_TRACKED: ('weld_msgs/msg/SeamPath', SENSOR),
+    TRACKING_CORRECTION: ('weld_msgs/msg/TrackingCorrection', FEEDBACK),
     GROUND_TRUTH_SEAM: ('weld_msgs/msg/SeamPath', LATCHED),
     JOINT_PATH: ('weld_msgs/msg/JointPath', LATCHED),
     TRAJECTORY: ('weld_msgs/msg/WeldTrajectory', LATCHED),

@@ -4,7 +4,8 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Point32
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-from weld_msgs.msg import ExecutionState, JointPath, SeamPath, TorchState, WeldTrajectory
+from weld_msgs.msg import (ExecutionState, JointPath, SeamPath, TorchState, TrackingCorrection,
+                           WeldTrajectory)
 
 JOINTS = ['base_yaw', 'shoulder', 'elbow']
 
@@ -55,6 +56,15 @@ def execution_state() -> ExecutionState:
                           plan_stamp=Time(sec=1765700000, nanosec=1), reason='')
 
 
+def tracking_correction() -> TrackingCorrection:
+    return TrackingCorrection(header=header(), run_id='run-1', plan_stamp=Time(sec=1765700000,
+                                                                            nanosec=1),
+                              accepted=True, reason='', weld_ended=False, time_from_start=12.5,
+                              measured_offset=0.0012, applied_offset=0.0009, latency=0.011,
+                              tool_path=[Point(x=0.2, y=0.01, z=0.008),
+                                         Point(x=0.3, y=0.011, z=0.008)])
+
+
 #: topic used in the DDS test -> factory
 SAMPLES = {
     '/test/seam_path': seam_path,
@@ -62,4 +72,5 @@ SAMPLES = {
     '/test/weld_trajectory': weld_trajectory,
     '/test/torch_state': torch_state,
     '/test/execution_state': execution_state,
+    '/test/tracking_correction': tracking_correction,
 }
