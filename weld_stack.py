@@ -5,6 +5,10 @@
                                              seam on the software servo bus and simulated welder,
                                              print a summary and write a report
   tools/env.sh python weld_stack.py --bag FILE [--record OUT.mcap]
+  tools/env.sh python weld_stack.py --scenario drift_3mm_gap [--tracking off]
+                                             the live simulated camera: plates that drift while
+                                             they are welded, the seam tracked and the plan
+                                             corrected on the way
   tools/env.sh python weld_stack.py --camera /dev/video0 --hardware --port /dev/ttyUSB0 \\
       --torch-port /dev/ttyUSB1               a real cell: never welds without /weld/start
   tools/env.sh python weld_stack.py --only seam_detector,anfis_ik   part of the graph here
@@ -30,6 +34,7 @@ import tempfile
 ROOT = pathlib.Path(__file__).resolve().parent
 DEFAULT_BAG = ROOT / 'bags' / 'oblique.mcap'
 DEFAULT_REPORT = ROOT / 'reports' / 'demo'
+SCENARIOS = ROOT / 'ros2_ws' / 'src' / 'weld_sim' / 'config' / 'scenarios'
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -41,6 +46,12 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help=f'replay this MCAP bag as the camera (default {DEFAULT_BAG.name})')
     source.add_argument('--camera', metavar='DEVICE',
                         help='a live camera: /dev/videoN or anything OpenCV opens')
+    source.add_argument('--scenario', type=pathlib.Path, metavar='FILE',
+                        help='the live simulated camera (weld_sim camera_sim) on this scenario '
+                             'file: plates that may move while they are welded, the torch, '
+                             'arc glare and flash in view (shipped: '
+                             f'{", ".join(sorted(p.stem for p in SCENARIOS.glob("*.yaml")))} '
+                             f'in {SCENARIOS.relative_to(ROOT)}; a bare name picks one)')
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument('--sim', action='store_true', default=True,
                       help='software servo bus and simulated welder (default)')
@@ -62,6 +73,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument('--report', type=pathlib.Path, default=DEFAULT_REPORT, metavar='DIR',
                         help='where the weld report (summary.json, report.png) goes '
                              f'(default {DEFAULT_REPORT.relative_to(ROOT)})')
+    parser.add_argument('--tracking', choices=('on', 'off'), default=None,
+                        help="'on': during the weld the detector measures the seam ahead of "
+                             'the torch and the driver corrects the rest of the plan by it '
+                             "(default with --scenario); 'off': the plan made before the arc "
+                             'struck is executed as it is (default otherwise)')
     parser.add_argument('--travel-speed', type=float, metavar='M_PER_S',
                         help='torch travel speed along the seam [m/s] (default: planner config)')
     parser.add_argument('--start', choices=('auto', 'operator'), default=None,
@@ -87,8 +103,14 @@ def parse_args(argv=None) -> argparse.Namespace:
         args.start = 'operator'
     elif args.start is None:
         args.start = 'auto'
-    if not args.camera and args.bag is None:
+    if args.scenario is not None and not args.scenario.suffix \
+            and not args.scenario.exists() and len(args.scenario.parts) == 1:
+        args.scenario = SCENARIOS / f'{args.scenario}.yaml'     # a shipped scenario by name
+    if not args.camera and args.scenario is None and args.bag is None:
         args.bag = DEFAULT_BAG
+    if args.tracking is None:
+        args.tracking = 'on' if args.scenario is not None else 'off'
+    args.tracking = args.tracking == 'on'
     if args.travel_speed is not None and not 0.0 < args.travel_speed <= 0.1:
         parser.error(f'--travel-speed {args.travel_speed}: must be in (0, 0.1] m/s')
     if args.stable_frames < 1:

@@ -43,6 +43,20 @@ def test_hardware_uses_the_given_ports_and_no_simulator(tmp_path):
     assert graph[-1][1] == {'source': '/dev/video0'}
 
 
+def test_a_scenario_runs_the_live_camera_and_tracking_reaches_the_detector_and_driver(
+        tmp_path):
+    graph = build_graph(StackOptions(scenario=tmp_path / 'drift.yaml', tracking=True), tmp_path)
+    assert names(graph)[-1] == 'camera_sim' and 'bag_player' not in names(graph)
+    by_name = {spec.name: ov for spec, ov in graph}
+    assert by_name['camera_sim'] == {'scenario': str(tmp_path / 'drift.yaml')}
+    assert by_name['seam_detector']['tracking'] == 'true'
+    assert by_name['weld_driver']['tracking'] == 'true'
+    untracked = {spec.name: ov for spec, ov in build_graph(
+        StackOptions(scenario=tmp_path / 'drift.yaml', tracking=False), tmp_path)}
+    assert 'tracking' not in untracked['seam_detector']
+    assert 'tracking' not in untracked['weld_driver']     # off: the nodes' own default
+
+
 def test_travel_speed_and_record_reach_their_nodes(tmp_path):
     graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap', travel_speed=0.02,
                                      record=tmp_path / 'out.mcap'), tmp_path)

@@ -39,6 +39,8 @@ def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
     # driver runs the hardware code path in simulation too; only the port names differ.
     driver = {'port': servo_port, 'torch_backend': 'relay', 'torch_port': torch_port,
               'auto_start': 'false'}
+    if options.tracking:       # the detector measures the seam ahead of the torch, the driver
+        driver['tracking'] = 'true'          # corrects the rest of the plan by it
     graph.append((NodeSpec('weld_driver', 'weld_driver', 'weld_driver', [],
                            ros_node='weld_driver'), driver))
     graph.append((NodeSpec('trajectory_planner', 'weld_kinematics', 'trajectory_planner', [],
@@ -46,8 +48,12 @@ def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
                   {'travel_speed': str(options.travel_speed)} if options.travel_speed else {}))
     graph.append((NodeSpec('anfis_ik', 'weld_anfis', 'anfis_ik', [], ros_node='anfis_ik'), {}))
     graph.append((NodeSpec('seam_detector', 'weld_perception', 'seam_detector', [],
-                           ros_node='seam_detector'), {}))
-    if options.camera:
+                           ros_node='seam_detector'),
+                  {'tracking': 'true'} if options.tracking else {}))
+    if options.scenario:
+        graph.append((NodeSpec('camera_sim', 'weld_sim', 'camera_sim', [],
+                               ros_node='camera_sim'), {'scenario': str(options.scenario)}))
+    elif options.camera:
         graph.append((NodeSpec('camera_node', 'weld_perception', 'camera_node', [],
                                ros_node='camera_node'), {'source': options.camera}))
     else:

@@ -15,7 +15,7 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from weld_msgs import qos
-from weld_msgs.msg import ExecutionState, SeamPath, TorchState, WeldTrajectory
+from weld_msgs.msg import ExecutionState, SeamPath, TorchState, TrackingCorrection, WeldTrajectory
 
 from weld_supervisor.records import Records
 
@@ -32,12 +32,18 @@ def _history(profile: QoSProfile, depth: int) -> QoSProfile:
 class Monitor(Node):
     """Subscribes to the stack's topics and records them; offers e-stop and start."""
 
-    def __init__(self, records: Records, **node_kwargs):
+    def __init__(self, records: Records, tracking: bool = False, **node_kwargs):
         super().__init__('weld_stack_monitor', **node_kwargs)
         self.records = records
         deep = _history(qos.LATCHED, 100)
         self.create_subscription(SeamPath, qos.SEAM_PATH, records.add_seam, deep)
-        self.create_subscription(SeamPath, qos.GROUND_TRUTH_SEAM, self._on_ground_truth, deep)
+        self.create_subscription(SeamPath, qos.GROUND_TRUTH_SEAM, records.add_ground_truth,
+                                 deep)
+        if tracking:      # the seam measured during the weld and what the driver made of it
+            self.create_subscription(SeamPath, qos.SEAM_TRACKED, records.add_tracked,
+                                     _history(qos.SENSOR, 100))
+            self.create_subscription(TrackingCorrection, qos.TRACKING_CORRECTION,
+                                     records.add_correction, _history(qos.FEEDBACK, 500))
         # The detector draws /weld/seam_image only while someone listens; the report needs one
         # picture, so the monitor listens from the weld start until it has one.
         self._image_sub = None
@@ -58,10 +64,6 @@ class Monitor(Node):
         self._start_sent_at = 0.0
         self.start_response: Trigger.Response | None = None
         self.create_timer(0.05, self._start_tick)
-
-    def _on_ground_truth(self, msg: SeamPath):
-        with self.records.lock:
-            self.records.ground_truth = msg
 
     def _on_seam_image(self, msg: Image):
         with self.records.lock:

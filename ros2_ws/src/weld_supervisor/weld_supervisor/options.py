@@ -22,6 +22,8 @@ class StackOptions:
 
     bag: pathlib.Path | None = None         # replay this bag as the camera
     camera: str | None = None               # or a live camera / video file (OpenCV source)
+    scenario: pathlib.Path | None = None    # or the live simulated camera on this scenario
+    tracking: bool = False                  # correct the running plan by the seam seen now
     sim: bool = True                        # software servo bus and simulated welder
     hardware: bool = False                  # real servos and torch relay board
     port: str | None = None                 # servo bus serial port (--hardware)
@@ -40,7 +42,7 @@ class StackOptions:
     run_id: str = ''                        # the run's id, given to every plan node ('' none)
 
     def __post_init__(self):
-        for name in ('bag', 'params', 'record'):
+        for name in ('bag', 'scenario', 'params', 'record'):
             value = getattr(self, name)
             if value is not None:
                 setattr(self, name, pathlib.Path(value).absolute())

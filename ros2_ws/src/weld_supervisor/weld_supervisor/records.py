@@ -7,13 +7,14 @@ import collections
 import threading
 
 from sensor_msgs.msg import Image
-from weld_msgs.msg import ExecutionState, SeamPath, TorchState, WeldTrajectory
+from weld_msgs.msg import ExecutionState, SeamPath, TorchState, TrackingCorrection, WeldTrajectory
 
 EXEC_NAMES = {v: k[len('STATE_'):] for k, v in vars(ExecutionState).items()
               if k.startswith('STATE_') and isinstance(v, int)}
 TORCH_NAMES = {v: k[len('STATE_'):] for k, v in vars(TorchState).items()
                if k.startswith('STATE_') and isinstance(v, int)}
 MAX_TRAJECTORIES = 200     # plans kept by stamp, so the report finds the one executed
+MAX_GROUND_TRUTHS = 20000  # moving ground truth kept (30 fps for 11 minutes)
 
 
 def stamp_ns(stamp) -> int:
@@ -28,6 +29,9 @@ class Records:
     Tuples: execution (stamp_ns, state, time_from_start [s], progress, plan_stamp_ns, reason),
     joint_states (stamp_ns, positions [rad]), torch (stamp_ns, state, arc_on),
     relay_switches (wall clock ns, relay, on): what relay_guard wrote to the board.
+    With plates that move (the live simulated camera), ground_truths holds every ground truth
+    (stamp_ns, points (N, 3) [m]); tracked (stamp_ns, found, reason) every seam measured
+    during the weld; corrections every TrackingCorrection of our run.
     """
 
     def __init__(self, run_id: str = ''):
@@ -37,6 +41,9 @@ class Records:
         self.seam: SeamPath | None = None           # latest found seam
         self.seam_msgs = 0
         self.ground_truth: SeamPath | None = None
+        self.ground_truths: list[tuple[int, list[tuple[float, float, float]]]] = []
+        self.tracked: list[tuple[int, bool, str]] = []
+        self.corrections: list[TrackingCorrection] = []
         self.seam_image: Image | None = None
         self.trajectories: collections.OrderedDict[int, WeldTrajectory] = \
             collections.OrderedDict()
@@ -68,6 +75,24 @@ class Records:
             self.trajectories[stamp_ns(msg.header.stamp)] = msg
             while len(self.trajectories) > MAX_TRAJECTORIES:
                 self.trajectories.popitem(last=False)
+
+    def add_ground_truth(self, msg: SeamPath):
+        with self.lock:
+            self.ground_truth = msg
+            if msg.found and len(msg.points) >= 2:
+                self.ground_truths.append((stamp_ns(msg.header.stamp),
+                                           [(p.x, p.y, p.z) for p in msg.points]))
+                del self.ground_truths[:-MAX_GROUND_TRUTHS]
+
+    def add_tracked(self, msg: SeamPath):
+        with self.lock:
+            if self._ours(msg):
+                self.tracked.append((stamp_ns(msg.header.stamp), msg.found, msg.reason))
+
+    def add_correction(self, msg: TrackingCorrection):
+        with self.lock:
+            if self._ours(msg):
+                self.corrections.append(msg)
 
     def add_execution(self, msg: ExecutionState):
         with self.lock:

@@ -3,9 +3,12 @@ was from the seam, and when the arc was on. Writes summary.json and report.png.
 
 The executed error is the distance from each measured tool position (FK of the joint positions
 read back from the servos, /joint_states) to the ground-truth seam (/ground_truth/seam from the
-bag) raised to the contact-tip height, over the weld segment [weld_start_time, weld_end_time]
-of the executed trajectory. Without ground truth (a live camera) the detected seam stands in,
-and the summary says so.
+bag, or the live simulated camera's, which moves with the plates: each sample is compared with
+the ground truth of its moment, see tracking_report) raised to the contact-tip height, over the
+weld segment [weld_start_time, weld_end_time] of the executed trajectory. Without ground truth
+(a live camera) the detected seam stands in, and the summary says so. A run that tracked the
+seam during the weld also gets the error of the first plan (what an untracked weld executes)
+and what the corrections did.
 """
 
 from __future__ import annotations
@@ -22,9 +25,11 @@ from weld_geometry.polyline import distance_to_polyline, project_to_polyline
 from weld_msgs.msg import ExecutionState, SeamPath
 
 from weld_supervisor.errors import ReportError
-from weld_supervisor.records import Records
+from weld_supervisor.records import Records, stamp_ns
+from weld_supervisor.tracking_report import analyse_moving, ground_truth_index, tracking_summary
 
 EXECUTING_OR_AFTER = (ExecutionState.STATE_EXECUTING, ExecutionState.STATE_DONE)
+MOVED_MM = 0.05      # [mm] a ground truth that moved more than this gets the bottom row
 
 
 def _seconds(duration) -> float:
@@ -73,6 +78,9 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
         torch = list(records.torch)
         trajectories = dict(records.trajectories)
         ground_truth = records.ground_truth
+        ground_truths = list(records.ground_truths)
+        corrections = list(records.corrections)
+        tracked = list(records.tracked)
         seam_image = records.seam_image
     running = [e for e in execution if e[1] in EXECUTING_OR_AFTER]
     if not running:
@@ -102,14 +110,27 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
     planned_tool = forward_position(arm, planned_q)
     planned_weld = (planned_t >= plan.weld_start_time) & (planned_t <= plan.weld_end_time)
 
-    if ground_truth is not None and ground_truth.found and len(ground_truth.points) >= 2:
-        reference = _points(ground_truth) + [0.0, 0.0, arm.contact_tip_to_work]
+    moving = None
+    if ground_truths:            # every ground truth heard, each sample against its moment's
+        moving = analyse_moving(ground_truths, arm.contact_tip_to_work, js_t, tool, tfs,
+                                planned_t, planned_tool, planned_weld)
+        error, along = moving['error'][weld], moving['along'][weld]
+        seam_stamps = np.array(sorted(g[0] for g in ground_truths), dtype=np.int64)
+        at_detection = ground_truth_index(seam_stamps, np.array([stamp_ns(
+            weld_seam.header.stamp)]))[0]
+        truth = np.asarray(sorted(ground_truths, key=lambda g: g[0])[at_detection][1], float)
+        reference = truth + [0.0, 0.0, arm.contact_tip_to_work]
+        reference_name = 'ground truth'
+    elif ground_truth is not None and ground_truth.found and len(ground_truth.points) >= 2:
+        truth = _points(ground_truth)
+        reference = truth + [0.0, 0.0, arm.contact_tip_to_work]
         reference_name = 'ground truth'
     else:
         reference = _points(weld_seam) + [0.0, 0.0, arm.contact_tip_to_work]
         reference_name = 'detected seam (no ground truth)'
-    projection = project_to_polyline(tool[weld], reference)
-    error, along = projection.distance, projection.arc_length
+    if moving is None:
+        projection = project_to_polyline(tool[weld], reference)
+        error, along = projection.distance, projection.arc_length
     speed = float(np.polyfit((js_t[weld] - js_t[weld][0]) * 1e-9, along, 1)[0])
 
     with records.lock:
@@ -119,9 +140,13 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
     detected = _points(weld_seam)
     detection_rms_mm = None      # unknown without ground truth
     if reference_name == 'ground truth':
-        detection_error = distance_to_polyline(detected, _points(ground_truth))
+        detection_error = distance_to_polyline(detected, truth)
         detection_rms_mm = round(float(np.sqrt(np.mean(detection_error ** 2))) * 1e3, 4)
+    summary_tracking = None
+    if corrections or tracked:
+        summary_tracking = tracking_summary(corrections, tracked, moving, weld)
     return {
+        'moving': moving, 'corrections': corrections, 'tracking': summary_tracking,
         'arm': arm, 'plan': plan, 'reference': reference, 'reference_name': reference_name,
         'tool': tool, 'tfs': tfs, 'weld': weld, 'js_q': js_q, 'error': error, 'along': along,
         'planned_tool': planned_tool, 'planned_weld': planned_weld, 'planned_t': planned_t,
@@ -140,6 +165,8 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
             'reference': reference_name,
             'weld_samples': int(weld.sum()),
             'solver_note': plan.note,
+            **({'seam_moved_mm': moving['moved_mm']} if moving is not None else {}),
+            **({'tracking': summary_tracking} if summary_tracking is not None else {}),
         },
     }
 
@@ -163,7 +190,10 @@ def write_figure(result: dict, path: pathlib.Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, 2, figsize=(14, 10))
+    moving = result['moving']
+    rows = 3 if moving is not None and (result['tracking'] is not None
+                                        or moving['moved_mm'] > MOVED_MM) else 2
+    fig, axes = plt.subplots(rows, 2, figsize=(14, 5 * rows))
     ax = axes[0, 0]
     img = _image_array(result['seam_image'])
     if img is not None:
@@ -215,6 +245,8 @@ def write_figure(result: dict, path: pathlib.Path) -> None:
     ax.set_ylabel('joint angle [rad] (dashed: planned)')
     ax.legend(fontsize=8)
     ax.set_title(f"joints and arc; arc on {s['arc_on_s']} s")
+    if rows == 3:
+        _moving_seam_axes(result, axes[2, 0], axes[2, 1])
     fig.suptitle(f"weld report: seam {s['seam_length_mm']} mm at "
                  f"{s['achieved_travel_speed_mm_s']} mm/s, executed RMS {s['executed_rms_mm']} "
                  f"mm, max {s['executed_max_mm']} mm")
@@ -223,13 +255,58 @@ def write_figure(result: dict, path: pathlib.Path) -> None:
     plt.close(fig)
 
 
+def _moving_seam_axes(result: dict, ax_offset, ax_error) -> None:
+    """Bottom row of a weld on plates that moved: where the seam went and where the torch went,
+    both relative to the first plan, and the error with and without tracking."""
+    moving, weld = result['moving'], result['weld']
+    along = moving['along'][weld] * 1e3
+    order = np.argsort(along)
+    ax_offset.plot(along[order], moving['gt_lateral'][weld][order] * 1e3, 'k-', lw=3,
+                   alpha=0.3, label='ground truth when the torch was there')
+    ax_offset.plot(along[order], moving['executed_lateral'][weld][order] * 1e3, 'r-', lw=1,
+                   label='executed (FK of measured joints)')
+    corrections = [c for c in result['corrections'] if c.accepted]
+    if corrections:
+        plan = result['plan']
+        start = [c.time_from_start for c in corrections]
+        ax_offset.plot((np.array(start) - plan.weld_start_time) * plan.travel_speed * 1e3,
+                       [c.applied_offset * 1e3 for c in corrections], 'b.', ms=3,
+                       label=f'corrections ({len(corrections)}), offset at hand-over')
+    ax_offset.axhline(0.0, color='b', ls='--', lw=0.8, label='first plan')
+    ax_offset.set_xlabel('position along the seam [mm]')
+    ax_offset.set_ylabel('lateral offset from the first plan [mm] (left +)')
+    ax_offset.legend(fontsize=8)
+    ax_offset.set_title('the seam moved while it was welded')
+    tracked = result['tracking'] is not None
+    ax_error.plot(along[order], moving['error'][weld][order] * 1e3, 'r-', lw=0.8,
+                  label='executed' + (' (tracking)' if tracked else ' (no tracking)'))
+    ax_error.plot(along[order], moving['plan_error'][weld][order] * 1e3, 'b-', lw=0.8,
+                  label='first plan, as planned (what no tracking executes)')
+    ax_error.set_xlabel('position along the seam [mm]')
+    ax_error.set_ylabel('distance of the torch tip from the moving seam [mm]')
+    ax_error.legend(fontsize=8)
+    ax_error.set_title('error against the ground truth of the moment')
+
+
+def correction_record(msg) -> dict:
+    """One TrackingCorrection as a line of corrections.jsonl (SI units, stamp in ns)."""
+    return {'stamp_ns': stamp_ns(msg.header.stamp), 'accepted': msg.accepted,
+            'reason': msg.reason, 'weld_ended': msg.weld_ended,
+            'time_from_start': msg.time_from_start, 'measured_offset': msg.measured_offset,
+            'applied_offset': msg.applied_offset, 'latency': msg.latency}
+
+
 def write_report(records: Records, weld_seam: SeamPath, out_dir: pathlib.Path,
                  started_at_ns: int) -> dict:
-    """Analyse the recorded weld, write summary.json and report.png into out_dir."""
+    """Analyse the recorded weld, write summary.json and report.png into out_dir (and, when
+    the seam was tracked, corrections.jsonl: every TrackingCorrection of the run)."""
     result = analyse(records, weld_seam, started_at_ns)
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / 'summary.json').write_text(json.dumps(result['summary'], indent=2) + '\n')
+    if result['corrections']:
+        (out_dir / 'corrections.jsonl').write_text(''.join(
+            json.dumps(correction_record(c)) + '\n' for c in result['corrections']))
     write_figure(result, out_dir / 'report.png')
     return result['summary']
 
@@ -251,4 +328,30 @@ def format_summary(summary: dict) -> str:
         (f"  seam detection       RMS {summary['detection_rms_mm']:.3f} mm vs ground truth"
          if summary['detection_rms_mm'] is not None else
          '  seam detection       no ground truth to compare with'),
+        *_tracking_lines(summary),
     ])
+
+
+def _tracking_lines(summary: dict) -> list[str]:
+    lines = []
+    if summary.get('seam_moved_mm', 0.0) > MOVED_MM:
+        lines.append(f"  seam moved           up to {summary['seam_moved_mm']:.2f} mm from the "
+                     'first plan during the weld')
+    tracking = summary.get('tracking')
+    if tracking is None:
+        return lines
+    lines.append(f"  tracking             {tracking['corrections_accepted']} corrections "
+                 f"(refused {tracking['corrections_refused']}), largest offset "
+                 f"{tracking['max_applied_offset_mm']:.2f} mm, latency p50/p99 "
+                 f"{tracking['correction_latency_p50_ms']}/"
+                 f"{tracking['correction_latency_p99_ms']} ms")
+    lines.append(f"  frames tracked       {tracking['tracked_frames']}, flash rejected "
+                 f"{tracking['flash_frames_rejected']}, seam not found "
+                 f"{tracking['tracking_lost_frames']}")
+    if tracking.get('first_plan_rms_mm') is not None:
+        lines.append(f"  without tracking     RMS {tracking['first_plan_rms_mm']:.3f} mm, max "
+                     f"{tracking['first_plan_max_mm']:.3f} mm (the first plan vs the moving "
+                     'seam)')
+    if tracking['ended_by_tracking']:
+        lines.append(f"  ended by tracking    {tracking['ended_by_tracking']}")
+    return lines

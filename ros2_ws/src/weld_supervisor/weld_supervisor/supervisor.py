@@ -229,7 +229,7 @@ class Supervisor:
         signal.signal(signal.SIGINT, self._on_signal)
         signal.signal(signal.SIGTERM, self._on_signal)
         rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        monitor = Monitor(self.records)
+        monitor = Monitor(self.records, tracking=self.options.tracking)
         executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(monitor)
         stopping = threading.Event()
