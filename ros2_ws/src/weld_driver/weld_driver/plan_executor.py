@@ -10,6 +10,10 @@
   error within its limit, no e-stop, and a control loop that keeps its period (watchdog).
   Every fault (e-stop, following error, watchdog, bus failure, hardware error) returns a command
   with the arc off, then hold (hold_on_fault) or torque off.
+- Seam tracking (plan_correction): while EXECUTING, ``offer_correction`` takes a joint offset
+  profile that is continuous with the one running (else refuses it, saying why); the set
+  point at plan time t is then plan(t) + dq(t) (interpolation only), and the following error
+  is measured against that corrected set point.
 
 Times are seconds of time.monotonic() (any monotonic clock: tests pass their own).
 """
@@ -24,6 +28,7 @@ import numpy as np
 from weld_msgs.set_points import set_point_problem
 
 from weld_driver.errors import PlanError
+from weld_driver.plan_correction import CorrectionProfile, continuity_problem
 
 IDLE, WAITING_START, EXECUTING, DONE, ABORTED, ESTOP = (
     'IDLE', 'WAITING_START', 'EXECUTING', 'DONE', 'ABORTED', 'ESTOP')
@@ -273,6 +278,8 @@ class Executor:
         self._done_stamps: set[tuple[int, int]] = set()
         self._following_error = 0.0
         self._pending_fault = ''
+        self.correction: CorrectionProfile | None = None   # joint offsets added to the plan
+        self.corrections_taken = 0
 
     # --- inputs from the node -----------------------------------------------------------------
     def offer_plan(self, plan: Plan) -> tuple[bool, str]:
@@ -322,6 +329,51 @@ class Executor:
                 self.state, self.reason = IDLE, 'e-stop cleared'
             return True
 
+    def offer_correction(self, profile: CorrectionProfile) -> tuple[bool, str, float]:
+        """A correction of the running plan (seam tracking): (accepted, message, plan time [s]).
+
+        Taken only while EXECUTING the plan it names, when its arrays are sound, the corrected
+        set points stay inside the joint limits, and it is continuous with the profile running
+        now at the plan time of the last period (plan_correction.continuity_problem).
+        """
+        with self._lock:
+            traj = self.trajectory
+            if self.state != EXECUTING or traj is None or self.plan is None:
+                return False, f'refused: no plan is executing (state {self.state})', 0.0
+            t = traj.plan_time(self._t_exec)
+            if tuple(profile.plan_stamp) != tuple(self.plan.stamp):
+                return (False, f'refused: the correction is for the plan stamped '
+                        f'{tuple(profile.plan_stamp)}, the plan stamped {self.plan.stamp} is '
+                        'executing', t)
+            why = profile.problem()
+            if why:
+                return False, f'refused: {why}', t
+            plan = self.plan
+            tp = np.clip(profile.times, plan.times[0], plan.times[-1])
+            q = np.stack([np.interp(tp, plan.times, plan.positions[:, j]) for j in range(3)],
+                         axis=1) + profile.offsets
+            lo, hi = self.arm.lower_limits, self.arm.upper_limits
+            out = (q < lo - 1e-6) | (q > hi + 1e-6)
+            if np.any(out):
+                i, j = map(int, np.argwhere(out)[0])
+                return (False, f'refused: at plan time {profile.times[i]:.3f} s the corrected '
+                        f'{self.arm.joint_names[j]} = {q[i, j]:.4f} rad leaves its joint limits '
+                        f'[{lo[j]}, {hi[j]}]', t)
+            why = continuity_problem(self.correction, profile, t, self.arm.rad_per_tick)
+            if why:
+                return False, f'refused: {why}', t
+            self.correction = profile
+            self.corrections_taken += 1
+            return True, f'accepted at plan time {t:.3f} s', t
+
+    def _corrected(self, traj: Trajectory, t_exec: float) -> np.ndarray:
+        """The set point at execution time t_exec: the plan's, plus the correction's offset."""
+        goal, _ = traj.sample(t_exec)
+        corr = self.correction
+        if corr is not None:
+            goal = goal + corr.at(traj.plan_time(t_exec))
+        return goal
+
     @property
     def estop_active(self) -> bool:
         return self._estop
@@ -348,6 +400,7 @@ class Executor:
         if self.plan is not None:
             self._done_stamps.add(self.plan.stamp)
         self.plan, self.trajectory = None, None
+        self.correction = None
 
     # --- the control loop ---------------------------------------------------------------------
     def _command(self, goal, torque, fault: str = '', gas=False, arc=False) -> Command:
@@ -422,6 +475,8 @@ class Executor:
             return self._fault(f'cannot start: measured {self.arm.joint_names[j]} = '
                                f'{measured[j]:.3f} rad is outside its joint limits', measured)
         self.trajectory = Trajectory(self.plan, measured, self.arm, self.params.start_tolerance)
+        self.correction = None
+        self.corrections_taken = 0
         self._t0 = now
         self._t_exec = 0.0
         self._hold = None
@@ -444,15 +499,14 @@ class Executor:
                                f'exceeds following_error_limit '
                                f'{self.params.following_error_limit} rad', measured)
         if self._t_exec >= traj.duration:
-            goal, _ = traj.sample(traj.duration)
+            goal = self._corrected(traj, traj.duration)     # held where the weld ended
             self._consume_plan()
             self.state, self.reason = DONE, ''
             self._hold = goal
             self._last_goal = goal
             return self._command(goal, None)
-        goal, _ = traj.sample(self._t_exec)
+        goal = self._corrected(traj, self._t_exec)
         self._last_goal = goal
         arc = traj.arc_window(self._t_exec)
         gas = traj.gas_window(self._t_exec, self.params.preflow_time)
         return self._command(goal, None, gas=gas, arc=arc)
-
