@@ -310,3 +310,10 @@ def test_torch_from_joints_is_forward_kinematics():
     assert np.linalg.norm(body[-1] - tip) == pytest.approx(arm.a3)          # the forearm
     shoulder = np.array([0.0, 0.0, arm.d1])
     assert np.linalg.norm(body[-1] - shoulder) == pytest.approx(arm.a2)     # the elbow
+
+
+def test_the_node_table_takes_its_tracking_defaults_from_the_tracker():
+    from weld_perception.node_parameters import SEAM_DETECTOR, TRACKING_FIELDS
+    given = {field: SEAM_DETECTOR[name].default for name, field in TRACKING_FIELDS.items()}
+    assert TrackerConfig(**given) == TrackerConfig()
+    assert SEAM_DETECTOR['tracking'].default is False

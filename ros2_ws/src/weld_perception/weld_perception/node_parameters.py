@@ -13,15 +13,42 @@ from weld_node.parameters import ParameterTable, boolean, double, integer, strin
 from weld_node.run_id import RUN_ID
 
 from weld_perception.seam_detector import DetectorConfig
+from weld_perception.seam_tracking import TrackerConfig
 from weld_perception.temporal_filter import TemporalFilter
 
 _DETECTOR = {f.name: f.default for f in dataclasses.fields(DetectorConfig)}
+_TRACKER = {f.name: f.default for f in dataclasses.fields(TrackerConfig)}
 _FILTER = {name: p.default for name, p in
            inspect.signature(TemporalFilter.__init__).parameters.items()}
 
 #: seam_detector parameters that are DetectorConfig fields of the same name.
 DETECTOR_FIELDS = ('polarity', 'max_gap_px', 'min_length_frac', 'min_contrast',
                    'coarse_contrast', 'station_step_px', 'coarse_size')
+
+#: seam_detector parameter -> TrackerConfig field (seam tracking during the weld); the
+#: tracker's polarity and max_gap_px are the detector's parameters of those names.
+TRACKING_FIELDS = {
+    'tracking_station_spacing': 'station_spacing',
+    'tracking_window': 'window',
+    'tracking_lookahead': 'lookahead',
+    'torch_mask_radius': 'torch_mask_radius',
+    'torch_body_radius': 'torch_body_radius',
+    'tracking_glare_radius': 'glare_radius',
+    'tracking_flash_ratio': 'flash_ratio',
+    'tracking_flash_saturation': 'flash_saturation',
+    'tracking_flash_history': 'flash_history',
+    'tracking_min_contrast': 'min_contrast',
+    'tracking_fit_degree': 'fit_degree',
+    'tracking_outlier': 'outlier',
+    'tracking_min_stations': 'min_stations',
+    'tracking_min_fraction': 'min_fraction',
+}
+
+
+def _t(name: str):
+    """The TrackerConfig default of a tracking parameter."""
+    return _TRACKER[TRACKING_FIELDS[name]]
+
 
 SEAM_DETECTOR = ParameterTable('seam_detector', [
     string('calibration_file', '', "calibration file (camera_info YAML + extrinsics block); "
@@ -63,6 +90,48 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
            'size of /weld/seam_image relative to the camera image'),
     double('diagnostics_period', 1.0, 's', 0.1, 60.0, 'period of /diagnostics'),
     RUN_ID,
+    # seam tracking during the weld (issue 14); off: the node behaves as without it
+    boolean('tracking', False,
+            'while /weld/execution_state is EXECUTING, measure the seam ahead of the torch in '
+            'each frame and publish it on /weld/seam_tracked (no search, /weld/seam_path keeps '
+            "the plan's seam); false: /weld/execution_state and /joint_states are not even "
+            'subscribed', read_only=True),
+    string('arm_file', '', "arm description YAML (joint names, forward kinematics of the "
+           "torch); '' = $WELD_ARM_FILE or the installed arm.yaml", read_only=True),
+    double('tracking_station_spacing', _t('tracking_station_spacing'), 'm', 0.0002, 0.05,
+           'spacing of the measuring stations along the seam ahead of the torch'),
+    double('tracking_window', _t('tracking_window'), 'm', 0.0005, 0.05,
+           "half width of the search across the plan's seam (on the plate, converted to px "
+           'at each station): the largest lateral move of the plates that is still found'),
+    double('tracking_lookahead', _t('tracking_lookahead'), 'm', 0.0, 2.0,
+           "how far ahead of the torch to measure; 0.0 = to the seam's end"),
+    double('torch_mask_radius', _t('torch_mask_radius'), 'm', 0.0, 0.2,
+           'no station within this distance (on the plate) of the torch tip, nor less than '
+           "this far ahead of it along the seam (nozzle, arc glare)"),
+    double('torch_body_radius', _t('torch_body_radius'), 'm', 0.0, 0.2,
+           'no station within this distance of the plate the forearm and torch body hide '
+           'from the camera (forward kinematics: tip to elbow); 0.0 = tip mask only'),
+    double('tracking_glare_radius', _t('tracking_glare_radius'), 'm', 0.0, 0.5,
+           'around the torch tip: arc glare, left out of the flash-frame check'),
+    double('tracking_flash_ratio', _t('tracking_flash_ratio'), '1', 1.01, 10.0,
+           "a frame whose median or mean grey level is this many times the last frames' "
+           'median is a flash frame (rejected, counted)'),
+    double('tracking_flash_saturation', _t('tracking_flash_saturation'), '1', 0.0, 1.0,
+           'a frame with more than this share of saturated pixels away from the arc glare '
+           "(and 3 x the last frames') is a flash frame"),
+    integer('tracking_flash_history', _t('tracking_flash_history'), 'frames', 1, 1000,
+            'recent frames whose brightness the flash check compares with'),
+    double('tracking_min_contrast', _t('tracking_min_contrast'), '1', 0.02, 0.95,
+           'while tracking: the gap darker than both plates by this fraction of their grey '
+           'level'),
+    integer('tracking_fit_degree', _t('tracking_fit_degree'), '1', 0, 3,
+            "degree of the robust polynomial fit of the seam's lateral offset along the seam"),
+    double('tracking_outlier', _t('tracking_outlier'), 'm', 1e-5, 0.01,
+           'a station this far (lateral) from the fit along the seam is an outlier'),
+    integer('tracking_min_stations', _t('tracking_min_stations'), '1', 2, 10000,
+            'fewest measured stations for a found tracked seam'),
+    double('tracking_min_fraction', _t('tracking_min_fraction'), '1', 0.0, 1.0,
+           'fewest measured stations as a share of the stations tried ahead of the torch'),
 ], config_file='weld_perception/config/seam_detector.yaml')
 
 CAMERA_NODE = ParameterTable('camera_node', [

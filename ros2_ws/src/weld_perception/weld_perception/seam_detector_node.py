@@ -14,6 +14,15 @@ when the intrinsics do not fit the image (camera_model.fit_camera_to_image: same
 exact n x n binning only), or when a /camera/camera_info disagrees with the file by more than
 camera_info_tolerance_px, every frame gets a SeamPath with found=false and the reason, and
 /diagnostics is ERROR; nothing is detected, so nothing is planned.
+
+Seam tracking during the weld (parameter ``tracking``, default false): the node then also
+subscribes /weld/execution_state and /joint_states. While the driver reports EXECUTING, it does
+no search and publishes nothing on /weld/seam_path (which keeps the plan's seam); the seam
+published last before EXECUTING is the reference, the torch is placed by forward kinematics of
+the newest joint states (weld_geometry, the arm file), and each frame gives one SeamPath on
+/weld/seam_tracked (stamp of the image, the seam measured ahead of the torch:
+seam_tracking.SeamTracker). After EXECUTING, the normal behaviour resumes. With tracking false
+none of this is created: the node is what it was before tracking existed.
 """
 
 from __future__ import annotations
@@ -27,9 +36,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Point32
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
-from weld_msgs.msg import SeamPath
-from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, IMAGE_COMPRESSED, IMAGE_RAW, SEAM_IMAGE,
-                           SEAM_PATH, qos_for)
+from sensor_msgs.msg import JointState
+from weld_geometry.arm_model import load_arm
+from weld_geometry.errors import GeometryError
+from weld_msgs.msg import ExecutionState, SeamPath
+from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, EXECUTION_STATE, IMAGE_COMPRESSED,
+                           IMAGE_RAW, JOINT_STATES, SEAM_IMAGE, SEAM_PATH, SEAM_TRACKED, qos_for)
 from weld_node.node_runner import declare_parameters, run_node
 
 from weld_perception.camera_model import (CameraModel, CameraModelError, camera_disagreement_px,
@@ -38,10 +50,18 @@ from weld_perception.camera_model import (CameraModel, CameraModelError, camera_
 from weld_perception.errors import ImageConversionError
 from weld_perception.image_conversion import (compressed_to_array, fill_image_msg,
                                               image_to_array, to_bgr8, to_mono8)
-from weld_perception.node_parameters import DETECTOR_FIELDS, SEAM_DETECTOR
+from weld_perception.node_parameters import DETECTOR_FIELDS, SEAM_DETECTOR, TRACKING_FIELDS
 from weld_perception.overlay import draw_overlay
 from weld_perception.seam_detector import DetectorConfig, SeamDetector, seam_in_base
 from weld_perception.seam_stream import SeamStream
+from weld_perception.seam_tracking import (SeamTracker, TrackerConfig, TrackResult,
+                                           torch_from_joints)
+
+EXECUTING = ExecutionState.STATE_EXECUTING
+STATE_NAMES = {ExecutionState.STATE_UNKNOWN: 'UNKNOWN', ExecutionState.STATE_IDLE: 'IDLE',
+               ExecutionState.STATE_WAITING_START: 'WAITING_START', EXECUTING: 'EXECUTING',
+               ExecutionState.STATE_DONE: 'DONE', ExecutionState.STATE_ABORTED: 'ABORTED',
+               ExecutionState.STATE_ESTOP: 'ESTOP'}
 
 
 class SeamDetectorNode(Node):
@@ -92,6 +112,9 @@ class SeamDetectorNode(Node):
         self.stats = dict(received=0, processed=0, dropped=0, bad=0, found=0, last_ms=0.0,
                           last_error='', refused=0)
         self._last_result = None
+        self.tracking = bool(p['tracking'])
+        if self.tracking:
+            self._setup_tracking(p)
         self._worker = threading.Thread(target=self._work, name='seam_detector', daemon=True)
         self._worker.start()
         if self.camera_error:
@@ -156,6 +179,144 @@ class SeamDetectorNode(Node):
     def _refuse_camera_info(self, reason: str) -> None:
         self.topic_camera, self.topic_problem = None, reason
         self.get_logger().error(reason)
+
+    # ------------------------------------------------------------------ tracking
+    def _setup_tracking(self, p: dict) -> None:
+        """Subscriptions, publisher, arm and tracker of seam tracking (parameter tracking)."""
+        self.tracker_config = TrackerConfig(
+            polarity=p['polarity'], max_gap_px=p['max_gap_px'],
+            **{field: p[name] for name, field in TRACKING_FIELDS.items()})
+        self.tracker: SeamTracker | None = None     # made for the first camera it is given
+        self.tracking_error = ''      # why tracking cannot place the torch ('' when it can)
+        self.arm = None
+        try:
+            self.arm = load_arm(p['arm_file'] or None)
+        except GeometryError as exc:
+            self.tracking_error = f'arm file: {exc}'
+            self.get_logger().error(f'tracking: {self.tracking_error}; every tracked frame '
+                                    'is published as not found')
+        self._track_lock = threading.Lock()
+        self._exec_state = ExecutionState.STATE_UNKNOWN
+        self._executing = False
+        self._last_seam: SeamPath | None = None    # the last found seam on /weld/seam_path
+        self._reference: SeamPath | None = None    # frozen at the start of EXECUTING
+        self._joints: np.ndarray | None = None     # newest joint angles [rad], arm order
+        self._last_track: TrackResult | None = None
+        self.track_stats = dict(tracked=0, lost=0, flash=0, frames=0, last_ms=0.0,
+                                total_ms=0.0)
+        self.tracked_pub = self.create_publisher(SeamPath, SEAM_TRACKED, qos_for(SEAM_TRACKED))
+        self.create_subscription(ExecutionState, EXECUTION_STATE, self._on_execution_state,
+                                 qos_for(EXECUTION_STATE))
+        self.create_subscription(JointState, JOINT_STATES, self._on_joint_states,
+                                 qos_for(JOINT_STATES))
+        self.get_logger().info('tracking on: while EXECUTING the seam ahead of the torch goes '
+                               f'to {SEAM_TRACKED}, {SEAM_PATH} keeps the plan\'s seam')
+
+    def _on_execution_state(self, msg: ExecutionState) -> None:
+        with self._track_lock:
+            was = self._executing
+            self._exec_state = int(msg.state)
+            self._executing = msg.state == EXECUTING
+            if self._executing and not was:
+                self._reference = self._last_seam
+                if self.tracker is not None:
+                    self.tracker.reset()
+            reference = self._reference
+        if self._executing and not was:
+            if reference is None:
+                self.get_logger().error('EXECUTING, but no seam was published before: nothing '
+                                        'to track (every frame: found=false)')
+            else:
+                self.get_logger().info(f'EXECUTING: tracking the seam ahead of the torch '
+                                       f'(reference: {len(reference.points)} points of the '
+                                       'seam published last)')
+        elif was and not self._executing:
+            s = self.track_stats
+            self.get_logger().info(f'{STATE_NAMES.get(int(msg.state), msg.state)}: tracking '
+                                   f'ends ({s["tracked"]} frames tracked, {s["flash"]} flash '
+                                   f'frames rejected, {s["lost"]} lost); search resumes')
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        if self.arm is None:
+            return
+        index = {name: i for i, name in enumerate(msg.name)}
+        names = self.arm.joint_names
+        if not all(n in index for n in names) or len(msg.position) < len(msg.name):
+            self._report('joint names', f'/joint_states without the arm\'s joints {names} '
+                         f'(got {list(msg.name)}): ignored')
+            return
+        q = np.array([msg.position[index[n]] for n in names], dtype=float)
+        if np.all(np.isfinite(q)):
+            with self._track_lock:
+                self._joints = q
+
+    def _tracking_now(self) -> bool:
+        """True while tracking replaces the normal behaviour (tracking on and EXECUTING)."""
+        if not self.tracking:
+            return False
+        with self._track_lock:
+            return self._executing
+
+    def _publish_tracked(self, msg, result: TrackResult, reference: SeamPath | None) -> None:
+        out = SeamPath()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = 'base_link'
+        out.run_id = self.params['run_id']
+        out.found = bool(result.found)
+        out.reason = result.reason
+        if result.found:
+            out.points = [Point(x=float(x), y=float(y), z=float(z))
+                          for x, y, z in result.points_m]
+            out.image_points = [Point32(x=float(u), y=float(v), z=0.0)
+                                for u, v in result.image_points_px]
+            out.gap_width = float(result.gap_width_m)
+            out.gap_width_px = float(result.gap_width_px)
+            out.confidence = float(result.confidence)
+            if reference is not None:
+                out.orientation = reference.orientation
+                out.joint_type = reference.joint_type
+            out.frames_used = 1
+        self.tracked_pub.publish(out)
+
+    def _track(self, msg, image: np.ndarray | None) -> None:
+        """One frame while EXECUTING: the seam ahead of the torch on /weld/seam_tracked."""
+        if image is None:
+            return                          # counted and reported by _decode
+        t0 = time.perf_counter()
+        with self._track_lock:
+            reference, q = self._reference, self._joints
+        camera, refusal = self._camera_for(image.shape)
+        if camera is None:
+            result = TrackResult(found=False, reason=f'no detection: {refusal}')
+        elif reference is None or not reference.found:
+            result = TrackResult(found=False, reason='no seam was published before EXECUTING: '
+                                 'nothing to track')
+        elif self.tracking_error:
+            result = TrackResult(found=False, reason=f'torch unknown: {self.tracking_error}')
+        else:
+            if self.tracker is None:
+                self.tracker = SeamTracker(camera, self.tracker_config)
+            tip = body = None
+            if q is not None:
+                tip, body = torch_from_joints(self.arm, q)
+            ref = np.array([[p.x, p.y, p.z] for p in reference.points], dtype=float)
+            result = self.tracker.measure(image, ref, tip, body, camera=camera)
+            if q is None and result.found:
+                result.reason = ('torch position unknown (no /joint_states yet): measured '
+                                 'along the whole seam')
+        s = self.track_stats
+        s['frames'] += 1
+        if result.flash:
+            s['flash'] += 1
+        elif result.found:
+            s['tracked'] += 1
+        else:
+            s['lost'] += 1
+        s['last_ms'] = (time.perf_counter() - t0) * 1e3
+        s['total_ms'] += s['last_ms']
+        self.stats['processed'] += 1
+        self._last_track = result
+        self._publish_tracked(msg, result, reference)
 
     # ------------------------------------------------------------------ worker
     def _work(self) -> None:
@@ -225,13 +386,17 @@ class SeamDetectorNode(Node):
         self.seam_pub.publish(out)
 
     def _process(self, msg) -> None:
+        if self._tracking_now():
+            self._track(msg, self._decode(msg))
+            return
         image = self._decode(msg)
         if image is None:
             return
         t0 = time.perf_counter()
         camera, refusal = self._camera_for(image.shape)
         if camera is None:
-            self._refuse(msg, refusal)
+            if not self._tracking_now():
+                self._refuse(msg, refusal)
             return
         if self._refusal:
             self.get_logger().info(f'detection resumed (was: {self._refusal})')
@@ -263,6 +428,12 @@ class SeamDetectorNode(Node):
             out.joint_type = int(result.joint_type)
             out.stability = float(filtered.stability_m)
             out.frames_used = int(filtered.frames_used)
+        if self.tracking:
+            with self._track_lock:
+                if self._executing:        # EXECUTING began during this frame: the plan's
+                    return                 # seam stays on /weld/seam_path
+                if out.found:
+                    self._last_seam = out
         self.seam_pub.publish(out)
         self._last_result = result
         if self.image_pub.get_subscription_count() > 0:
@@ -306,11 +477,39 @@ class SeamDetectorNode(Node):
                       last_bad_frame=s['last_error'], frames_refused=s['refused'],
                       calibration=self.camera_source,
                       intrinsics=self.params['intrinsics_source'])
+        if self.tracking:
+            self._tracking_diagnostics(status, values)
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [status]
         self.diag_pub.publish(msg)
+
+    def _tracking_diagnostics(self, status: DiagnosticStatus, values: dict) -> None:
+        """The tracking keys, and the status while EXECUTING (tracking on only)."""
+        t = self.track_stats
+        with self._track_lock:
+            executing, state = self._executing, self._exec_state
+        values.update(tracking='EXECUTING' if executing else
+                      f'waiting ({STATE_NAMES.get(state, state)})',
+                      tracked_frames=t['tracked'], flash_frames_rejected=t['flash'],
+                      tracking_lost_frames=t['lost'],
+                      last_tracking_ms=f"{t['last_ms']:.2f}",
+                      mean_tracking_ms=f"{t['total_ms'] / max(t['frames'], 1):.2f}")
+        last = self._last_track
+        if executing and status.level != DiagnosticStatus.ERROR and last is not None:
+            if last.found:
+                status.level = DiagnosticStatus.OK
+                status.message = (f'tracking: seam measured at {last.stations_used} stations '
+                                  'ahead of the torch')
+            elif last.flash:
+                status.message = f'tracking: {last.reason}'
+            else:
+                status.level = DiagnosticStatus.WARN
+                status.message = f'tracking lost: {last.reason}'
+        if self.tracking_error and status.level != DiagnosticStatus.ERROR:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f'tracking: {self.tracking_error}'
 
     def destroy_node(self):
         with self._lock:
