@@ -173,9 +173,16 @@ def test_tracking_while_executing_then_the_search_again(rig, frame):
     flash = np.clip(image.astype(np.float32) * 1.3, 0, 255).astype(np.uint8)
     got = r.answer(flash, 14, r.tracked)
     assert not got.found and got.reason.startswith('flash frame rejected'), got.reason
+    # the torch at the seam's end: nothing left to measure, not a lost seam
+    end = np.append(seam[-1, :2], arm.torch_z)
+    r.joints.publish(JointState(name=arm.joint_names, position=joints_for(arm, end).tolist()))
+    assert r.ctx.spin_until(lambda: np.allclose(r.detector._joints, joints_for(arm, end)), 5.0)
+    got = r.answer(image, 15, r.tracked)
+    assert not got.found and got.reason.startswith('end of the seam: '), got.reason
     assert len(r.seams) == n_plans                # /weld/seam_path kept the plan's seam
-    values = r.diag_values(lambda v: v.get('flash_frames_rejected') == '1')
+    values = r.diag_values(lambda v: v.get('tracking_end_of_seam_frames') == '1')
     assert values['tracked_frames'] == '4' and values['tracking_lost_frames'] == '0'
+    assert values['flash_frames_rejected'] == '1'
     assert values['tracking'] == 'EXECUTING' and float(values['last_tracking_ms']) > 0
     # the weld ends: the normal search again, nothing more tracked
     r.state(ExecutionState.STATE_DONE)

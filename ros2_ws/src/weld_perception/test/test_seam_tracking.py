@@ -219,13 +219,17 @@ def test_lookahead_limits_the_measured_part(camera, frames):
     assert s.max() <= result.torch_s_m + 0.05 + 1e-9
 
 
-def test_nothing_ahead_of_the_torch_at_the_end_of_the_seam(camera, frames):
-    frame = frames['horizontal']
-    tip, body = torch_at(frame.seam_base, 0.97)
+@pytest.mark.parametrize('frac', [0.9, 0.97, 1.0])
+def test_the_end_of_the_seam_is_said_so(frac, camera, frames):
+    frame = frames['horizontal']            # 160 mm: mask 15 mm + 5 stations of 2 mm = 25 mm
+    tip, body = torch_at(frame.seam_base, frac)
     result = SeamTracker(camera).measure(draw_torch(frame.image, camera, tip, body),
                                          frame.seam_base, tip, body)
     assert not result.found and not result.flash
-    assert result.reason.startswith('nothing ahead of the torch')
+    assert result.reason.startswith('end of the seam: '), result.reason
+    before = SeamTracker(camera).measure(frame.image, frame.seam_base,
+                                         point_along(frame.seam_base, 0.8, CTWD))
+    assert before.found, before.reason
 
 
 def test_without_a_torch_the_whole_seam_is_measured_and_order_follows_the_reference(

@@ -54,8 +54,8 @@ from weld_perception.node_parameters import DETECTOR_FIELDS, SEAM_DETECTOR, TRAC
 from weld_perception.overlay import draw_overlay
 from weld_perception.seam_detector import DetectorConfig, SeamDetector, seam_in_base
 from weld_perception.seam_stream import SeamStream
-from weld_perception.seam_tracking import (SeamTracker, TrackerConfig, TrackResult,
-                                           torch_from_joints)
+from weld_perception.seam_tracking import (END_OF_SEAM, SeamTracker, TrackerConfig,
+                                           TrackResult, torch_from_joints)
 
 EXECUTING = ExecutionState.STATE_EXECUTING
 STATE_NAMES = {ExecutionState.STATE_UNKNOWN: 'UNKNOWN', ExecutionState.STATE_IDLE: 'IDLE',
@@ -202,7 +202,7 @@ class SeamDetectorNode(Node):
         self._reference: SeamPath | None = None    # frozen at the start of EXECUTING
         self._joints: np.ndarray | None = None     # newest joint angles [rad], arm order
         self._last_track: TrackResult | None = None
-        self.track_stats = dict(tracked=0, lost=0, flash=0, frames=0, last_ms=0.0,
+        self.track_stats = dict(tracked=0, lost=0, flash=0, end=0, frames=0, last_ms=0.0,
                                 total_ms=0.0)
         self.tracked_pub = self.create_publisher(SeamPath, SEAM_TRACKED, qos_for(SEAM_TRACKED))
         self.create_subscription(ExecutionState, EXECUTION_STATE, self._on_execution_state,
@@ -310,6 +310,8 @@ class SeamDetectorNode(Node):
             s['flash'] += 1
         elif result.found:
             s['tracked'] += 1
+        elif result.reason.startswith(END_OF_SEAM):
+            s['end'] += 1                 # nothing left ahead of the torch: not lost
         else:
             s['lost'] += 1
         s['last_ms'] = (time.perf_counter() - t0) * 1e3
@@ -493,7 +495,7 @@ class SeamDetectorNode(Node):
         values.update(tracking='EXECUTING' if executing else
                       f'waiting ({STATE_NAMES.get(state, state)})',
                       tracked_frames=t['tracked'], flash_frames_rejected=t['flash'],
-                      tracking_lost_frames=t['lost'],
+                      tracking_lost_frames=t['lost'], tracking_end_of_seam_frames=t['end'],
                       last_tracking_ms=f"{t['last_ms']:.2f}",
                       mean_tracking_ms=f"{t['total_ms'] / max(t['frames'], 1):.2f}")
         last = self._last_track
@@ -502,7 +504,7 @@ class SeamDetectorNode(Node):
                 status.level = DiagnosticStatus.OK
                 status.message = (f'tracking: seam measured at {last.stations_used} stations '
                                   'ahead of the torch')
-            elif last.flash:
+            elif last.flash or last.reason.startswith(END_OF_SEAM):
                 status.message = f'tracking: {last.reason}'
             else:
                 status.level = DiagnosticStatus.WARN

@@ -30,7 +30,10 @@ measures where the joint is *now*, ahead of the torch only:
    pixels; the gap width [m]; a confidence.
 
 Pixel coordinates: ``u`` right, ``v`` down, origin at the centre of the top-left pixel [px].
-Never raises on a bad frame: ``found`` is False and ``reason`` says why.
+Never raises on a bad frame: ``found`` is False and ``reason`` says why; a flash frame's reason
+starts with 'flash frame rejected: ', and the last stretch of the seam, where fewer than
+``min_stations`` stations are left past the torch mask, with 'end of the seam: ' (nothing is
+lost there: nothing is left to measure).
 """
 
 from __future__ import annotations
@@ -47,6 +50,8 @@ from weld_geometry.forward_kinematics import dh_transform, forward_position
 from weld_perception.camera_model import CameraModel
 from weld_perception.seam_profiles import measure_profiles, sample_profiles
 
+FLASH_PREFIX = 'flash frame rejected: '   # reason of a flash frame
+END_OF_SEAM = 'end of the seam: '         # reason where nothing is left ahead of the torch
 FLASH_GRID_STEP = 8          # [px] spacing of the pixels whose grey level the flash check uses
 SATURATED = 250              # [grey] a pixel at least this bright is saturated
 _RANSAC_TRIALS = 64          # line hypotheses tried for the robust start of the fit
@@ -172,7 +177,7 @@ class SeamTracker:
         flash = self._flash_check(image, camera, tip)
         if flash:
             self.flash_frames += 1
-            return _lost(f'flash frame rejected: {flash}', flash=True)
+            return _lost(f'{FLASH_PREFIX}{flash}', flash=True)
         if ref.ndim != 2 or ref.shape[1] != 3 or len(ref) < 2 or not np.all(np.isfinite(ref)):
             return _lost(f'no reference seam to track: points of shape {ref.shape} (at least '
                          '2 finite (x, y, z) needed)')
@@ -191,6 +196,13 @@ class SeamTracker:
             hidden = self._hidden_by(camera, tip[None])
         stop = length if cfg.lookahead <= 0 else min(length, torch_s + cfg.lookahead
                                                      if tip is not None else cfg.lookahead)
+        left = cfg.min_stations * cfg.station_spacing
+        if tip is not None and stop >= length - 1e-9 and length - start < left:
+            # the torch is near the seam's end: not a lost seam, the driver can tell
+            return _lost(f'{END_OF_SEAM}torch at {torch_s * 1e3:.1f} mm of a '
+                         f'{length * 1e3:.1f} mm seam, less than {left * 1e3:.1f} mm '
+                         f'({cfg.min_stations} stations) left past its '
+                         f'{cfg.torch_mask_radius * 1e3:.1f} mm mask', torch_s_m=torch_s)
         if stop - start < cfg.station_spacing:
             return _lost(f'nothing ahead of the torch to measure: torch at '
                          f'{torch_s * 1e3:.1f} mm of a {length * 1e3:.1f} mm seam, mask '
