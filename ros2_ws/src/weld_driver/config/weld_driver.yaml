@@ -1,5 +1,5 @@
 # weld_driver defaults. Load with: weld_driver --ros-args --params-file config/weld_driver.yaml
-# Units: [s], [rad], [Hz], [ms]. Hardware names (port, baud_rate, torch_port) are read-only.
+# Units: [s], [rad], [Hz], [ms], [m], [m/s], [m/s^2]. Hardware names (port, baud_rate, torch_port) are read-only.
 # The table in weld_driver/node_parameters.py is the source (`weld_driver --help`: units,
 # ranges); test_node_parameters keeps this file equal to it.
 weld_driver:
@@ -22,4 +22,9 @@ weld_driver:
     auto_start: false           # true: execute the first valid plan without /weld/start (once)
     hold_on_fault: true         # after a fault: hold position (true) or torque off (false)
     torque_off_on_shutdown: true  # torque off after arc off on shutdown (arm rests on its weight)
+    tracking: false             # true: correct the running plan by /weld/seam_tracked (read-only)
+    tracking_max_lateral_offset: 0.005    # [m] a measured offset beyond this ends the weld (arc off first)
+    tracking_max_correction_rate: 0.002   # [m/s] fastest change of the applied lateral offset
+    tracking_max_correction_accel: 0.01   # [m/s^2] its largest acceleration (smoothness limit)
+    tracking_max_lost_distance: 0.02      # [m] weld travel without a found seam -> end the weld
     run_id: ''                  # the run this node belongs to (set by weld_stack.py); '' = by hand

@@ -7,9 +7,13 @@ multiprocessing's 'spawn' context (a fresh interpreter, no rclpy in it) and spok
 pipe:
 
 - node -> bus: ``('plan', Plan)`` once per trajectory (numpy arrays), ``('start', n)``,
-  ``('estop', bool)``, ``('params', {...})``, ``('heartbeat',)``, ``('stop', torque_off)``;
+  ``('estop', bool)``, ``('params', {...})``, ``('heartbeat',)``, ``('stop', torque_off)``,
+  and with seam tracking ``('correct', n, CorrectionProfile)`` (a joint offset profile for the
+  part of the running plan not yet executed) or ``('end_weld', n, plan_stamp, reason)``;
 - bus -> node: ``('state', BusState)`` at the publish rate, ``('log', level, text)``,
-  ``('plan', stamp, accepted, text)``, ``('start', n, ok, text)``, ``('stopped',)``.
+  ``('plan', stamp, accepted, text)``, ``('start', n, ok, text)``,
+  ``('correct', n, accepted, text, t_accepted_wall)`` (time.time() when the profile was taken,
+  or refused), ``('stopped',)``.
 
 The interlocks are the same code as before (plan_executor, control_loop, torch), only in this
 process. Once set up, the process asks for real-time priority (SCHED_FIFO 1 on every thread,
@@ -98,6 +102,7 @@ class BusState:
     torque_on: bool
     priority: str
     pid: int
+    corrections: int = 0               # tracking corrections taken for the running plan
 
 
 def raise_process_priority(realtime_wanted: bool = True) -> tuple[str, str]:
@@ -186,6 +191,11 @@ class BusProcess:
             else:
                 ok, text = self.executor.request_start()
             self.send('start', msg[1], ok, text)
+        elif kind == 'correct':
+            accepted, text, _ = self.executor.offer_correction(msg[2])
+            self.send('correct', msg[1], accepted, text, time.time())
+        elif kind == 'end_weld':
+            self.send('correct', msg[1], *self.end_weld(tuple(msg[2]), str(msg[3])), time.time())
         elif kind == 'params':
             self.set_params(msg[1])
         elif kind == 'stop':
@@ -201,6 +211,19 @@ class BusProcess:
         if active:
             self.torch.fault('e-stop: /weld/estop is true')
         self.executor.set_estop(active)
+
+    def end_weld(self, plan_stamp: tuple[int, int], reason: str) -> tuple[bool, str]:
+        """Seam tracking ends the running weld: arc off here and now, then the executor aborts
+        (hold, or torque off per hold_on_fault) with the reason."""
+        core = self.executor
+        plan = core.plan
+        if core.state != ex.EXECUTING or plan is None or tuple(plan.stamp) != plan_stamp:
+            return False, (f'not ended: the plan stamped {plan_stamp} is not executing (state '
+                           f'{core.state})')
+        self.torch.fault(reason)
+        core.abort(reason)
+        self.log('error', f'{reason}: weld ended (arc off, then hold)')
+        return True, f'weld ended: {reason}'
 
     def set_params(self, values: dict) -> None:
         core = self.executor.params
@@ -294,7 +317,8 @@ class BusProcess:
             status_level_fixes=self.bus.status_level_fixes,
             idle_stalls=self.loop.idle_stalls if self.loop is not None else 0,
             torque_on=bool(snap.torque_on) if snap is not None else False,
-            priority=self.priority, pid=os.getpid())
+            priority=self.priority, pid=os.getpid(),
+            corrections=core.corrections_taken)
 
     # --- main ---------------------------------------------------------------------------------
     def run(self) -> None:
@@ -373,7 +397,8 @@ class BusClient:
 
     :param config: the BusConfig
     :param log: called with (level, text) for the bus process's log lines (from a thread)
-    :param on_reply: called with ('plan', stamp, accepted, text) replies (from a thread)
+    :param on_reply: called with ('plan', stamp, accepted, text) replies (from a thread);
+        'start' and 'correct' requests are answered to their caller (request_start, correct)
     """
 
     def __init__(self, config: BusConfig, log: Callable[[str, str], None],
@@ -408,9 +433,9 @@ class BusClient:
                 self.state = msg[1]
             elif kind == 'log':
                 self.log(msg[1], msg[2])
-            elif kind == 'start':
+            elif kind in ('start', 'correct'):
                 with self._reply_cv:
-                    self._replies[msg[1]] = (msg[2], msg[3])
+                    self._replies[msg[1]] = tuple(msg[2:])
                     self._reply_cv.notify_all()
             elif kind == 'plan':
                 self.on_reply(msg)
@@ -433,18 +458,34 @@ class BusClient:
     def alive(self) -> bool:
         return self.process.is_alive()
 
-    def request_start(self, timeout: float = 2.0) -> tuple[bool, str]:
-        """/weld/start: the bus process's answer, or why there is none within timeout [s]."""
+    def _request(self, kind: str, *args, timeout: float, fail: tuple) -> tuple:
+        """One numbered request and its reply (the fields after the number), or fail with the
+        reason in place of the text when there is none within timeout [s]."""
         with self._reply_cv:
             self._next_request += 1
             n = self._next_request
-        if not self.send('start', n):
-            return False, 'the bus process is gone'
+        if not self.send(kind, n, *args):
+            return (False, 'the bus process is gone') + fail
         with self._reply_cv:
             self._reply_cv.wait_for(lambda: n in self._replies or self.stopped.is_set(),
                                     timeout)
             return self._replies.pop(n, (False, f'no answer from the bus process in '
-                                                f'{timeout:.1f} s'))
+                                                f'{timeout:.1f} s') + fail)
+
+    def request_start(self, timeout: float = 2.0) -> tuple[bool, str]:
+        """/weld/start: the bus process's answer, or why there is none within timeout [s]."""
+        return self._request('start', timeout=timeout, fail=())
+
+    def correct(self, profile, timeout: float = 1.0) -> tuple[bool, str, float]:
+        """Hand a CorrectionProfile to the bus process: (accepted, text, t_accepted_wall [s],
+        time.time() when it was taken or refused; 0.0 when there was no answer)."""
+        return self._request('correct', profile, timeout=timeout, fail=(0.0,))
+
+    def end_weld(self, plan_stamp: tuple[int, int], reason: str,
+                 timeout: float = 1.0) -> tuple[bool, str, float]:
+        """Seam tracking ends the weld (arc off first, then hold): (ended, text, t_wall)."""
+        return self._request('end_weld', tuple(plan_stamp), reason, timeout=timeout,
+                             fail=(0.0,))
 
     def stop(self, torque_off: bool, timeout: float = STOP_TIMEOUT_S) -> None:
         """Arc off, loop, torque, in the bus process; SIGTERM then SIGKILL if it hangs."""

@@ -11,10 +11,13 @@ import dataclasses
 from weld_node.parameters import ParameterTable, boolean, double, integer, string
 from weld_node.run_id import RUN_ID
 
+from weld_driver.plan_correction import TrackingLimits
 from weld_driver.plan_executor import ExecutorParams
 
 #: The executor's settings take their defaults from ExecutorParams (written once, there).
 _EXECUTOR = {f.name: f.default for f in dataclasses.fields(ExecutorParams)}
+#: The tracking limits take theirs from plan_correction.TrackingLimits.
+_TRACKING = {f.name: f.default for f in dataclasses.fields(TrackingLimits)}
 
 WELD_DRIVER = ParameterTable('weld_driver', [
     string('port', '/dev/ttyUSB0', 'serial device of the Dynamixel bus (U2D2 / USB-RS485); '
@@ -55,5 +58,21 @@ WELD_DRIVER = ParameterTable('weld_driver', [
             'after a fault hold position (true) or turn torque off (false)'),
     boolean('torque_off_on_shutdown', True, 'turn torque off on shutdown, after the arc is off '
             '(the arm then rests on its own weight)', read_only=True),
+    boolean('tracking', False,
+            'seam tracking: while a plan executes, correct its remaining weld path (lateral '
+            'offset only, travel speed kept) to follow the newest /weld/seam_tracked of this '
+            'run; false: the plan runs as planned and the topic is not subscribed',
+            read_only=True),
+    double('tracking_max_lateral_offset', _TRACKING['max_lateral_offset'], 'm', 0.0001, 0.05,
+           'a measured seam further than this to the side of the planned path ends the weld '
+           '(arc off first)'),
+    double('tracking_max_correction_rate', _TRACKING['max_correction_rate'], 'm/s', 1e-05,
+           0.05, 'fastest change of the applied lateral offset (plan time)'),
+    double('tracking_max_correction_accel', _TRACKING['max_correction_accel'], 'm/s^2',
+           0.0001, 1.0, 'largest acceleration of the applied lateral offset: the smoothness '
+           '(jerk) limit of the corrections'),
+    double('tracking_max_lost_distance', _TRACKING['max_lost_distance'], 'm', 0.001, 0.5,
+           'weld travel without a found tracked seam (flash frames, torch in the way) after '
+           'which the weld ends (arc off first)'),
     RUN_ID,
 ], config_file='weld_driver/config/weld_driver.yaml')
