@@ -27,7 +27,7 @@ seam_detector:
     tracking_station_spacing: 0.002   # [m] stations along the seam ahead of the torch
     tracking_window: 0.006      # [m] half width of the search across the plan's seam
     tracking_lookahead: 0.0     # [m] how far ahead to measure; 0.0 = to the seam's end
-    torch_mask_radius: 0.015    # [m] no station this close to the torch tip
+    torch_mask_radius: 0.01     # [m] no station this close to the torch tip
     torch_body_radius: 0.008    # [m] no station this close to the plate the torch body hides
     tracking_glare_radius: 0.03   # [m] arc glare around the tip, out of the flash check
     tracking_flash_ratio: 1.12  # [1] median / mean grey above the last frames': a flash
@@ -36,5 +36,5 @@ seam_detector:
     tracking_min_contrast: 0.2  # [1] gap darker than both plates by this fraction
     tracking_fit_degree: 2      # [1] polynomial degree of the offset along the seam
     tracking_outlier: 0.0003    # [m] lateral distance from the fit that makes an outlier
-    tracking_min_stations: 5    # [1] fewest measured stations for a found seam
+    tracking_min_stations: 3    # [1] fewest measured stations for a found seam
     tracking_min_fraction: 0.3  # [1] fewest measured of the stations tried

@@ -167,7 +167,8 @@ def test_tracking_while_executing_then_the_search_again(rig, frame):
     assert np.sqrt(np.mean(err ** 2)) < 0.05e-3
     assert len(got.image_points) == len(got.points)
     along = polyline.project_to_polyline(pts[:, :2], seam[:, :2]).arc_length
-    assert along.min() > 0.3 * s[-1] + 0.01 and np.all(np.diff(along) > 0)
+    mask = r.detector.tracker_config.torch_mask_radius
+    assert along.min() >= 0.3 * s[-1] + mask - 1e-6 and np.all(np.diff(along) > 0)
     assert got.gap_width == pytest.approx(frame.gap_m, abs=0.1e-3)
     # a flash frame
     flash = np.clip(image.astype(np.float32) * 1.3, 0, 255).astype(np.uint8)

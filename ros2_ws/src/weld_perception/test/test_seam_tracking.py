@@ -219,9 +219,9 @@ def test_lookahead_limits_the_measured_part(camera, frames):
     assert s.max() <= result.torch_s_m + 0.05 + 1e-9
 
 
-@pytest.mark.parametrize('frac', [0.9, 0.97, 1.0])
+@pytest.mark.parametrize('frac', [0.91, 0.97, 1.0])
 def test_the_end_of_the_seam_is_said_so(frac, camera, frames):
-    frame = frames['horizontal']            # 160 mm: mask 15 mm + 5 stations of 2 mm = 25 mm
+    frame = frames['horizontal']            # 160 mm: mask 10 mm + 3 stations of 2 mm = 16 mm
     tip, body = torch_at(frame.seam_base, frac)
     result = SeamTracker(camera).measure(draw_torch(frame.image, camera, tip, body),
                                          frame.seam_base, tip, body)

@@ -64,7 +64,7 @@ class TrackerConfig:
     station_spacing: float = 2.0e-3    # [m] between stations along the reference
     window: float = 6.0e-3             # [m] half width of the search across the reference
     lookahead: float = 0.0             # [m] how far ahead of the torch to measure; 0 = to the end
-    torch_mask_radius: float = 15.0e-3  # [m] no station this close to the torch tip
+    torch_mask_radius: float = 10.0e-3  # [m] no station this close to the torch tip
     torch_body_radius: float = 8.0e-3  # [m] no station this close to the torch body's shadow
     glare_radius: float = 30.0e-3      # [m] around the tip: left out of the flash check
     flash_ratio: float = 1.12          # [1] median or mean grey this much above recent: flash
@@ -75,7 +75,7 @@ class TrackerConfig:
     polarity: str = 'dark'             # 'dark' gap, or 'bright' (a bright line)
     fit_degree: int = 2                # [1] polynomial degree of the offset along the seam
     outlier: float = 0.3e-3            # [m] a station this far from the fit is an outlier
-    min_stations: int = 5              # [1] fewest measured stations for a found seam
+    min_stations: int = 3              # [1] fewest measured stations for a found seam
     min_fraction: float = 0.3          # [1] fewest measured of the stations tried
     seed: int = 0                      # seed of the robust fit's random line hypotheses
 
