@@ -34,9 +34,10 @@ from tqdm import tqdm
 from weld_sim import scene_renderer as sr
 from weld_perception.camera_model import load_camera_model
 from weld_perception.paper_pipeline import PaperPipeline
-from weld_perception.seam_detector import SeamDetector
+from weld_perception.seam_detector import SeamDetector, work_image
 from weld_perception.seam_metrics import (detection_correct, line_match, precision_at,
                                           reliability_table, seam_error)
+from weld_perception.seam_result import rescaled
 from weld_perception.seam_stream import SeamStream
 
 HARD_SEED = 12      # weld_sim.hard_scenes.HARD_SET_SEED (the set's default seed)
@@ -155,16 +156,15 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
 
 
 def hard_scores(detector, paper, n_seams: int, n_negatives: int,
-                fit_to: pathlib.Path | None = None,
                 cache: str = '') -> tuple[dict, list[str]]:
     """Both detectors, cold (one full search per image, as on a first frame), on the seeded
     hard set (weld_sim.hard_scenes: photo-like seams and negatives, 640x480 to 4K), scored by
     seam_metrics.detection_correct (the rule of ../shared/real_seams/score.py). Returns the
     keys and the lines of the reliability table (confidence bins of the found answers).
 
-    The confidence map (weld_perception.confidence) is fitted on the training half (even
-    indices) and scored on the other half, against the raw confidence there; with fit_to the
-    fitted map is written to that file. With cache, rendered scenes are kept there
+    The detector's evidence model (weld_perception.confidence) was fitted on the training half
+    (even indices): the *_eval_half keys (odd indices) are the held-out figures. With cache,
+    rendered scenes are kept there
     (hard_set_files.cached_render: the same bytes, keyed by the rendering code)."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
@@ -214,31 +214,72 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
         if seams else None,
         'paper_hard_false_seams': sum(r['paper_found'] for r in negatives),
     }
-    out.update(confidence_map_scores(found, len(specs), fit_to))
+    for name, part in (('train', 0), ('eval', 1)):
+        half_seams = [r for r in seams if r['index'] % 2 == part]
+        half_neg = [r for r in negatives if r['index'] % 2 == part]
+        out[f'hard_detection_rate_{name}_half'] = round(float(np.mean(
+            [r['ok'] for r in half_seams])), 4) if half_seams else None
+        out[f'hard_false_seams_{name}_half'] = sum(r['found'] for r in half_neg)
+    out.update(confidence_map_scores(found, len(specs)))
     return out, lines
 
 
-def confidence_map_scores(found: list[dict], n_images: int,
-                          fit_to: pathlib.Path | None) -> dict:
-    """Fit the confidence map on the found answers of the training half (even indices), score
-    precision at 0.5 on the other half with raw and with mapped confidence."""
-    from weld_perception.confidence import (ConfidenceMapError, fit_isotonic,
-                                            save_confidence_map)
+def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Path,
+                   l2: float = 1.0):
+    """Fit the evidence model (weld_perception.confidence) on the hard set's training half
+    (even indices) only: the detector without it on each image, seam_evidence of each found
+    answer, logistic fit of right on it; then the isotonic map of the fitted P(right) on the
+    same half. Both written to path; the model returned."""
+    from weld_sim import hard_scenes as hs
+    from weld_sim import hard_set_files as hf
+    from weld_perception.confidence import (fit_evidence_model, fit_isotonic,
+                                            save_confidence_map, seam_evidence)
+    from weld_perception.seam_detector import DetectorConfig
+    raw_detector = SeamDetector(DetectorConfig(evidence_model=False))
+    train, _ = hs.training_half(hs.hard_set(n_seams, n_negatives))
+    evidence, right = [], []
+    for spec in tqdm(train, desc='fit (training half)', unit='image'):
+        frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
+        work, factor = work_image(frame.image, raw_detector.config.work_max_side)
+        found = raw_detector._detect_native(work)
+        if not found.found:
+            continue
+        size = (frame.image.shape[1], frame.image.shape[0])
+        truth = frame.line_px if frame.has_seam else None
+        evidence.append(seam_evidence(work, found))
+        right.append(detection_correct(rescaled(found, factor), truth, size))
+    what = (f'hard set seed {HARD_SEED}, training half (even indices) of '
+            f'{n_seams + n_negatives} images: {len(right)} found answers, {sum(right)} right')
+    model = fit_evidence_model(evidence, right, what, l2=l2)
+    p = [model.probability(e) for e in evidence]
+    cmap = fit_isotonic(p, right, what + ' (isotonic map of the evidence model\'s P)')
+    save_confidence_map(cmap, path, comment='written by tools/env.sh python bench/perception.py '
+                        '--fit-confidence (refit after a detector change)', evidence=model)
+    return model
+
+
+def confidence_map_scores(found: list[dict], n_images: int) -> dict:
+    """Precision at 0.5 of the detector's confidence on each half (the evidence model was fitted
+    on the training half, even indices: the eval half, odd indices, is the honest figure); an
+    isotonic map of that confidence fitted on the training half, scored on the other."""
+    from weld_perception.confidence import ConfidenceMapError, fit_isotonic
     train = [r for r in found if r['index'] % 2 == 0]
     test = [r for r in found if r['index'] % 2 == 1]
+    halves = {}
+    for name, part in (('train', train), ('eval', test)):
+        c = np.array([r['confidence'] for r in part])
+        ok = np.array([r['ok'] for r in part], bool)
+        halves[f'confidence_precision_at_0_5_{name}_half'] = precision_at(c, ok, 0.5)
+        halves[f'confidence_found_at_0_5_{name}_half'] = int(np.sum(c >= 0.5))
     try:
         cmap = fit_isotonic([r['confidence'] for r in train], [r['ok'] for r in train],
                             f'hard set seed {HARD_SEED}, training half (even indices) of '
                             f'{n_images} images: {len(train)} found answers')
     except ConfidenceMapError as exc:
-        return {'confidence_map': f'not fitted: {exc}'}
-    if fit_to is not None:
-        save_confidence_map(cmap, fit_to, comment='written by tools/env.sh python '
-                            'bench/perception.py --fit-confidence (refit after a detector '
-                            'change)')
+        return {'confidence_map': f'not fitted: {exc}', **halves}
     raw = np.array([r['confidence'] for r in test])
     right = np.array([r['ok'] for r in test], bool)
-    return {'confidence_map_knots': len(cmap.raw),
+    return {**halves, 'confidence_map_knots': len(cmap.raw),
             'confidence_precision_at_0_5_eval_half_raw': precision_at(raw, right, 0.5),
             'confidence_precision_at_0_5_eval_half_mapped':
                 precision_at(cmap.apply(raw) if len(raw) else raw, right, 0.5),
@@ -268,12 +309,18 @@ def main() -> None:
                         help='folder that keeps the rendered hard set between runs (keyed by '
                              "the rendering code; '' renders every time)")
     parser.add_argument('--fit-confidence', action='store_true',
-                        help='write the confidence map fitted on the hard set\'s training half '
-                             'to weld_perception/config/confidence_map.yaml')
+                        help='fit the evidence model and the confidence map on the hard set\'s '
+                             'training half (even indices) and write them to '
+                             'weld_perception/config/confidence_map.yaml, then score with it')
     args = parser.parse_args()
     cv2.setNumThreads(1)
     camera = load_camera_model()
-    detector, paper = SeamDetector(), PaperPipeline()
+    if args.fit_confidence:
+        detector = SeamDetector(evidence=fit_confidence(args.hard_seams, args.hard_negatives,
+                                                        args.hard_cache, CONFIDENCE_MAP))
+    else:
+        detector = SeamDetector()
+    paper = PaperPipeline()
     rows = []
     jobs = [(spec, i) for spec in sr.standard_scenes() for i in range(args.frames)]
     stream = None
@@ -319,8 +366,7 @@ def main() -> None:
               f'{r.get("end_mm", float("nan")):7.2f} {r.get("paper_max_mm", float("nan")):9.2f}'
               f'  {"flash " if r["flash"] else ""}{r["reason"]}')
     hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
-        hard_scores(detector, paper, args.hard_seams, args.hard_negatives,
-                    CONFIDENCE_MAP if args.fit_confidence else None, args.hard_cache)
+        hard_scores(detector, paper, args.hard_seams, args.hard_negatives, args.hard_cache)
     for line in hard_lines:
         print(line)
     positives = [r for r in rows if r['has_seam']]

@@ -29,6 +29,7 @@ import numpy as np
 from weld_geometry import polyline
 
 from weld_perception import gap_search, line_search
+from weld_perception.confidence import EvidenceModel, load_evidence_model, seam_evidence
 from weld_perception.seam_profiles import (ProfileMeasure, extend_joint, fit_line, joint_type_of,
                                            longest_run, reject_outliers, stations_along)
 from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
@@ -64,6 +65,10 @@ class DetectorConfig:
     line_min_confirm: float = 0.6     # [1] profiles along the joint that must confirm it
     line_min_flank_ratio: float = 0.25  # [1] a profile's gentler flank at least this steep
     line_min_flank_median: float = 0.45  # [1] the same, median along the joint
+    # what a found seam must show to be reported (confidence.EvidenceModel, fitted on the hard
+    # set's training half): its P(right) becomes the confidence
+    evidence_model: bool = True       # apply the model of config/confidence_map.yaml at all
+    min_evidence: float = 0.2         # [0..1] a seam with a lower P(right) is not reported
 
 
 class SeamDetector:
@@ -71,8 +76,16 @@ class SeamDetector:
 
     name = 'seam_detector'
 
-    def __init__(self, config: DetectorConfig | None = None):
+    def __init__(self, config: DetectorConfig | None = None,
+                 evidence: EvidenceModel | None = None):
+        """:param evidence: the model of P(right); default: config/confidence_map.yaml's
+            (none when ``config.evidence_model`` is False: the raw confidence is reported)
+        :raises confidence.ConfidenceMapError: when that file cannot be read
+        """
         self.config = config or DetectorConfig()
+        if evidence is None and self.config.evidence_model:
+            evidence = load_evidence_model()
+        self.evidence = evidence if self.config.evidence_model else None
 
     def detect(self, image: np.ndarray) -> SeamResult:
         """Find the seam in one image (mono8 (H, W) or bgr8 (H, W, 3), any size).
@@ -90,8 +103,23 @@ class SeamDetector:
         if min(h, w) < 32:
             return no_seam(f'image {w}x{h} is too small (at least 32 px a side)', self.name)
         work, factor = work_image(image, self.config.work_max_side)
-        result = self._detect_native(work)
+        result = self._verified(work, self._detect_native(work))
         return rescaled(result, factor)
+
+    def _verified(self, image: np.ndarray, result: SeamResult) -> SeamResult:
+        """The found seam with confidence = the evidence model's P(right), or no seam when
+        that is below ``min_evidence`` (a plate's outer edge against the table, a line on one
+        plate: an arc struck there would weld bare plate)."""
+        if not result.found or self.evidence is None:
+            return result
+        p = self.evidence.probability(seam_evidence(image, result))
+        if p < self.config.min_evidence:
+            return no_seam(f'a dark line was found ({result.detector}, raw confidence '
+                           f'{result.confidence:.2f}) but the evidence that it is a joint is '
+                           f'weak: P(right) {p:.2f} < min_evidence {self.config.min_evidence}'
+                           ' (a plate edge against the table or a line on one plate looks so)',
+                           self.name)
+        return dataclasses.replace(result, confidence=p)
 
     def _detect_native(self, image: np.ndarray) -> SeamResult:
         """The gap search and its refinement; the general line search when it finds nothing."""
@@ -271,23 +299,31 @@ class SeamDetector:
             return self.detect(image)
         if prior.detector == line_search.NAME:
             tracked = line_search.track_seam(image, prior, self.config)
-            return tracked if tracked.found else self.detect(image)
+            return self._kept_confidence(tracked, prior) if tracked.found else \
+                self.detect(image)
         work, factor = work_image(image, self.config.work_max_side)
         if factor == 1:
             return self._track_native(image, prior)
         tracked = self._track_native(work, rescaled(prior, 1.0 / factor))
         return rescaled(tracked, factor)
 
+    def _kept_confidence(self, tracked: SeamResult, prior: SeamResult) -> SeamResult:
+        """A seam re-measured along a verified prior keeps the prior's P(right) (the evidence
+        model is not run on every tracked frame); a fresh search is verified by detect."""
+        if self.evidence is None or not tracked.found:
+            return tracked
+        return dataclasses.replace(tracked, confidence=prior.confidence)
+
     def _track_native(self, image: np.ndarray, prior: SeamResult) -> SeamResult:
         cfg = self.config
         stations, normals = stations_along(np.asarray(prior.polyline_px, float),
                                            cfg.station_step_px)
         if len(stations) < 3:
-            return self._detect_native(image)
+            return self._verified(image, self._detect_native(image))
         measure = ProfileMeasure(image, cfg, search=cfg.track_search_px)
         centres, gap, contrast, valid, _ = measure(stations, normals)
         if valid.mean() < cfg.min_track_frac:
-            return self._detect_native(image)
+            return self._verified(image, self._detect_native(image))
         # keep the prior's end points: the ends of a still joint do not move
         keep = np.nonzero(valid)[0]
         pts = centres[keep]
@@ -299,7 +335,9 @@ class SeamDetector:
         min_len = cfg.min_length_frac * float(min(image.shape[:2]))
         result = self._finish(pts, gaps, cons, image.shape, min_len,
                               lambda poly, gap_px: prior.joint_type)
-        return result if result.found else self._detect_native(image)
+        if result.found:
+            return self._kept_confidence(result, prior)
+        return self._verified(image, self._detect_native(image))
 
 
 def work_image(image: np.ndarray, max_side: int) -> tuple[np.ndarray, int]:
