@@ -513,6 +513,41 @@ def _scene_base(spec: SceneSpec, camera: CameraModel) -> _SceneBase:
     return _BASE_CACHE[key]
 
 
+@dataclasses.dataclass(frozen=True)
+class SceneLayers:
+    """A scene's static drawing, split for a renderer that moves its plates (live_camera)."""
+
+    image: np.ndarray          # (H, W, 3) float32 BGR [DN]: what render_frame starts each frame
+    #                            from (table, plates, textures, light, lens blur), before
+    #                            flicker, glare, flash and noise; a copy
+    plate_cover: tuple         # per plate, A (left of start -> end) then B: (H, W) float32
+    #                            [0..1] share of each pixel the plate covers, blurred as the
+    #                            image is; () for an empty table
+    truth: SceneTruth
+
+
+def scene_layers(spec: SceneSpec, camera: CameraModel | None = None) -> SceneLayers:
+    """The static layers of a scene as render_frame draws them, with each plate's coverage.
+
+    Draws nothing new: the image is the cached static base of render_frame (about 1.5 s the
+    first time), the coverage is the same signed-distance antialiasing the plates were drawn
+    with, blurred by the same lens blur.
+    """
+    camera = camera or _default_camera()
+    base = _scene_base(spec, camera)
+    pm = _plate_map(camera)
+    covers = []
+    if spec.layout != 'empty_table':
+        geo = _Geometry(spec)
+        u, v = geo.local(pm.x, pm.y)
+        u = u.astype(np.float32)
+        v = v.astype(np.float32)
+        for i in range(len(geo.plates)):
+            cov = _coverage(geo.plate_sd(u, v, i), pm.pixel_m)
+            covers.append(cv2.GaussianBlur(cov, (0, 0), 0.7))
+    return SceneLayers(image=base.image.copy(), plate_cover=tuple(covers), truth=base.truth)
+
+
 def _blob(img: np.ndarray, u: float, v: float, sx: float, sy: float, angle_deg: float,
           bgr: np.ndarray) -> None:
     """Add an elliptical Gaussian blob (sigmas [px]) of peak colour bgr, in a window."""
