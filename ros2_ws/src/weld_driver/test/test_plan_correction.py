@@ -218,6 +218,11 @@ def test_a_seam_lost_for_the_lost_distance_of_travel_ends_the_weld(arm, plan):
     d = tracker.check_lost(t_found + allowed + 0.05)
     assert d is not None and d.kind == pc.END_WELD
     assert 'no seam found for 20.4 mm' in d.reason and 'tracking_max_lost_distance' in d.reason
+    tracker = pc.SeamTracker(plan, arm, LIMITS)
+    tracker.on_seam(measured(arm, from_s=0.04), t_found)
+    # the detector's 'end of the seam' (nothing left past the torch mask) is not a lost seam
+    assert tracker.on_end_of_seam(t_found + 2.0).kind == pc.SKIP
+    assert tracker.check_lost(t_found + 2.0 + allowed - 0.05) is None
     # before any seam: counted from the weld start, not from the plan start
     tracker = pc.SeamTracker(plan, arm, LIMITS)
     assert tracker.check_lost(plan.weld_start_time + allowed - 0.05) is None

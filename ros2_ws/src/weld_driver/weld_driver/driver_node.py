@@ -420,7 +420,8 @@ class Tracking:
         node.create_subscription(SeamPath, SEAM_TRACKED, self._on_seam, qos_for(SEAM_TRACKED))
         self._plans: collections.OrderedDict = collections.OrderedDict()
         self._lock = threading.Lock()
-        # (points or None, image stamp [s], the stamp as (sec, nanosec): kept exact)
+        # (points or None, image stamp [s], the stamp as (sec, nanosec): kept exact, whether
+        # the detector said the seam ends at the torch)
         self._newest: tuple | None = None
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -455,11 +456,13 @@ class Tracking:
         points = None
         if msg.found and len(msg.points) > 0:
             points = np.array([(p.x, p.y, p.z) for p in msg.points], dtype=float)
+        end_of_seam = not msg.found and msg.reason.startswith(pc.END_OF_SEAM_PREFIX)
         with self._lock:
             self.received += 1
             if points is None:
                 self.not_found += 1
-            self._newest = (points, stamp, (msg.header.stamp.sec, msg.header.stamp.nanosec))
+            self._newest = (points, stamp, (msg.header.stamp.sec, msg.header.stamp.nanosec),
+                            end_of_seam)
         self._wake.set()
 
     def stop(self) -> None:
@@ -518,9 +521,10 @@ class Tracking:
         t_now = state.time_from_start + max(0.0, time.monotonic() - state.stamp)
         started = time.perf_counter()
         if item is not None:
-            points, stamp, exact = item
+            points, stamp, exact, end_of_seam = item
             age = max(0.0, time.time() - stamp)
-            decision = tracker.on_seam(points, t_now, t_now - age)
+            decision = tracker.on_end_of_seam(t_now - age) if end_of_seam else \
+                tracker.on_seam(points, t_now, t_now - age)
         else:
             stamp = exact = None
             decision = tracker.check_lost(t_now)

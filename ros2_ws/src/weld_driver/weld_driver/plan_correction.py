@@ -75,6 +75,11 @@ MAX_JOINT_GAIN = 100.0
 #: Points in TrackingCorrection.tool_path (coarse corrected remaining tool path).
 TOOL_PATH_POINTS = 60
 
+#: Reason prefix of a tracked seam that is not found because nothing of the seam is left past
+#: the torch (weld_perception.seam_tracking.END_OF_SEAM; the driver may not import the
+#: detector): not a lost seam.
+END_OF_SEAM_PREFIX = 'end of the seam: '
+
 #: Decision kinds.
 CORRECT, END_WELD, REFUSE, SKIP = 'correct', 'end_weld', 'refuse', 'skip'
 
@@ -450,6 +455,13 @@ class SeamTracker:
             return self.check_lost(t_now) or decision
         self.last_found = max(self.last_found or -math.inf, t_image)
         return decision
+
+    def on_end_of_seam(self, t_image: float) -> Decision:
+        """The detector sees no seam left past the torch (its END_OF_SEAM): nothing to correct,
+        and not a lost seam either (the last stretch of the weld is under the torch mask)."""
+        if not self.ended:
+            self.last_found = max(self.last_found or -math.inf, t_image)
+        return Decision(SKIP, 'end of the seam')
 
     def accepted(self, decision: Decision) -> None:
         """The bus process took decision's profile: it is what runs now."""
