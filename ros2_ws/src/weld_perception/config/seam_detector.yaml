@@ -36,5 +36,7 @@ seam_detector:
     tracking_min_contrast: 0.2  # [1] gap darker than both plates by this fraction
     tracking_fit_degree: 2      # [1] polynomial degree of the offset along the seam
     tracking_outlier: 0.0003    # [m] lateral distance from the fit that makes an outlier
+    tracking_temporal_frames: 5 # [frames] a station checked against its recent median
+    tracking_temporal_tolerance: 0.0001   # [m] this far from that median: left out
     tracking_min_stations: 3    # [1] fewest measured stations for a found seam
     tracking_min_fraction: 0.3  # [1] fewest measured of the stations tried

@@ -321,3 +321,35 @@ def test_the_node_table_takes_its_tracking_defaults_from_the_tracker():
     given = {field: SEAM_DETECTOR[name].default for name, field in TRACKING_FIELDS.items()}
     assert TrackerConfig(**given) == TrackerConfig()
     assert SEAM_DETECTOR['tracking'].default is False
+
+
+def streak_along_gap(image, frame, camera, a_frac, b_frac, side_px=2.0):
+    """A bright spatter streak lying along the gap, over one of its edges, from a to b."""
+    img = image.copy()
+    seam = frame.seam_base
+    pa, pb = camera.project(np.array([point_along(seam, a_frac), point_along(seam, b_frac)]))
+    d = (pb - pa) / np.linalg.norm(pb - pa)
+    off = np.array([-d[1], d[0]]) * side_px
+    cv2.line(img, tuple(np.round((pa + off) * 16).astype(int)),
+             tuple(np.round((pb + off) * 16).astype(int)), (235, 235, 235), 2, cv2.LINE_AA, 4)
+    return img
+
+
+def test_a_spatter_streak_along_the_gap_in_one_frame_is_rejected(camera, frames):
+    frame = frames['horizontal']
+    tip, body = torch_at(frame.seam_base, 0.3)
+    clean = draw_torch(frame.image, camera, tip, body)
+    streaked = streak_along_gap(clean, frame, camera, 0.5, 0.65)
+    alone = SeamTracker(camera, TrackerConfig(temporal_frames=1))
+    fooled = alone.measure(streaked, frame.seam_base, tip, body)
+    assert not fooled.found or rms_mm(fooled.points_m, frame.seam_base)[1] > 0.1
+    tracker = SeamTracker(camera)
+    for _ in range(4):
+        assert tracker.measure(clean, frame.seam_base, tip, body).found
+    result = tracker.measure(streaked, frame.seam_base, tip, body)
+    assert result.found, result.reason
+    rms, worst = rms_mm(result.points_m, frame.seam_base)
+    assert rms < 0.05 and worst < 0.1
+    # a new reference starts the history again (another weld)
+    other = tracker.measure(clean, frame.seam_base[::-1], None)
+    assert other.found

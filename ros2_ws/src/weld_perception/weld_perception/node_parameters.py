@@ -40,6 +40,8 @@ TRACKING_FIELDS = {
     'tracking_min_contrast': 'min_contrast',
     'tracking_fit_degree': 'fit_degree',
     'tracking_outlier': 'outlier',
+    'tracking_temporal_frames': 'temporal_frames',
+    'tracking_temporal_tolerance': 'temporal_tolerance',
     'tracking_min_stations': 'min_stations',
     'tracking_min_fraction': 'min_fraction',
 }
@@ -128,6 +130,11 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
             "degree of the robust polynomial fit of the seam's lateral offset along the seam"),
     double('tracking_outlier', _t('tracking_outlier'), 'm', 1e-5, 0.01,
            'a station this far (lateral) from the fit along the seam is an outlier'),
+    integer('tracking_temporal_frames', _t('tracking_temporal_frames'), 'frames', 1, 100,
+            "a station's offset is checked against its median over the last frames less one "
+            '(spatter lying along the gap in one frame); 1 = no check'),
+    double('tracking_temporal_tolerance', _t('tracking_temporal_tolerance'), 'm', 1e-5, 0.01,
+           "a station this far (lateral) from its recent frames' median is left out"),
     integer('tracking_min_stations', _t('tracking_min_stations'), '1', 2, 10000,
             'fewest measured stations for a found tracked seam'),
     double('tracking_min_fraction', _t('tracking_min_fraction'), '1', 0.0, 1.0,

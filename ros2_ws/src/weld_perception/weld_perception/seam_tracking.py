@@ -75,6 +75,8 @@ class TrackerConfig:
     polarity: str = 'dark'             # 'dark' gap, or 'bright' (a bright line)
     fit_degree: int = 2                # [1] polynomial degree of the offset along the seam
     outlier: float = 0.3e-3            # [m] a station this far from the fit is an outlier
+    temporal_frames: int = 5           # [frames] a station's offset is checked against its
+    temporal_tolerance: float = 0.1e-3  # [m]  median over the last frames: this far off, out
     min_stations: int = 3              # [1] fewest measured stations for a found seam
     min_fraction: float = 0.3          # [1] fewest measured of the stations tried
     seed: int = 0                      # seed of the robust fit's random line hypotheses
@@ -82,7 +84,8 @@ class TrackerConfig:
     def problems(self) -> list[str]:
         """What is wrong with these values ([] when they are usable)."""
         out = []
-        for name in ('station_spacing', 'window', 'outlier', 'max_gap_px'):
+        for name in ('station_spacing', 'window', 'outlier', 'max_gap_px',
+                     'temporal_tolerance'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 out.append(f'{name} {value!r} must be a positive number')
@@ -97,6 +100,8 @@ class TrackerConfig:
             out.append(f"polarity {self.polarity!r}: expected 'dark' or 'bright'")
         if not 0 <= self.fit_degree <= 3:
             out.append(f'fit_degree {self.fit_degree!r} must be 0..3')
+        if self.temporal_frames < 1:
+            out.append(f'temporal_frames {self.temporal_frames!r} must be >= 1')
         if self.min_stations < 2 or self.flash_history < 1:
             out.append(f'min_stations {self.min_stations!r} must be >= 2 and flash_history '
                        f'{self.flash_history!r} >= 1')
@@ -141,11 +146,15 @@ class SeamTracker:
             raise ValueError('tracker config: ' + '; '.join(problems))
         self._history: collections.deque = collections.deque(
             maxlen=self.config.flash_history)
+        self._offsets: collections.deque = collections.deque(
+            maxlen=max(1, self.config.temporal_frames - 1))
+        self._temporal_ref = None
         self.flash_frames = 0            # frames rejected as flash frames since reset()
 
     def reset(self) -> None:
-        """Forget the recent frames' brightness (a new weld, another scene)."""
+        """Forget the recent frames (brightness, offsets): a new weld, another scene."""
         self._history.clear()
+        self._offsets.clear()
         self.flash_frames = 0
 
     # ------------------------------------------------------------------ the frame
@@ -207,7 +216,10 @@ class SeamTracker:
             return _lost(f'nothing ahead of the torch to measure: torch at '
                          f'{torch_s * 1e3:.1f} mm of a {length * 1e3:.1f} mm seam, mask '
                          f'{cfg.torch_mask_radius * 1e3:.1f} mm', torch_s_m=torch_s)
-        s = np.arange(start, stop + 1e-9, cfg.station_spacing)
+        # stations on a grid fixed to the reference, so a station is the same place in every
+        # frame (the temporal median below)
+        sp = cfg.station_spacing
+        s = np.arange(math.ceil(start / sp - 1e-9), math.floor(stop / sp + 1e-9) + 1) * sp
         pts = np.column_stack([np.interp(s, cum, xy[:, 0]), np.interp(s, cum, xy[:, 1])])
         h = 0.5 * cfg.station_spacing
         tan = np.column_stack([np.interp(s + h, cum, xy[:, 0]) - np.interp(s - h, cum, xy[:, 0]),
@@ -256,10 +268,11 @@ class SeamTracker:
         off2, width2, contrast2, ok2, px_per_m, sides = self._profiles(
             image, camera, pts3, nrm3, pred, narrow)
         ok2 = self._joint_like(ok2, width2, sides)
-        inl2, coef2 = self._robust_fit(s, off2, ok2, start=coef)
-        if coef2 is not None and inl2.sum() >= cfg.min_stations:
-            off, width, contrast, inl, coef = off2, width2, contrast2, inl2, coef2
-        used = int(inl.sum())
+        ok2 = self._temporal(ref, s, off2, ok2)
+        inl, coef2 = self._robust_fit(s, off2, ok2, start=coef)
+        off, width, contrast = off2, width2, contrast2
+        used = int(inl.sum()) if coef2 is not None else 0
+        coef = coef2
         if used < cfg.min_stations or used < cfg.min_fraction * tried:
             return _lost(f'joint measured at only {used} of {tried} stations ahead of the torch '
                          f'(at least {cfg.min_stations} and {cfg.min_fraction:.0%} needed)',
@@ -329,6 +342,32 @@ class SeamTracker:
                    f'{cfg.flash_saturation:.1%})')
         self._history.append((median, mean, sat))
         return why
+
+    def _temporal(self, ref: np.ndarray, s: np.ndarray, off: np.ndarray,
+                  ok: np.ndarray) -> np.ndarray:
+        """ok without the stations whose offset is more than temporal_tolerance from their
+        median over the previous temporal_frames - 1 measured frames (where there are any).
+
+        A spatter streak or a spark lies along the gap in one frame only, while the plates move
+        a few micrometres per frame; this frame's own values are kept (no lag). A real, sudden
+        move is followed once it fills half the history. A new reference (another seam)
+        starts the history again.
+        """
+        cfg = self.config
+        key = (ref.shape, ref[0].round(6).tobytes(), ref[-1].round(6).tobytes())
+        if key != self._temporal_ref:
+            self._temporal_ref = key
+            self._offsets.clear()
+        grid = np.rint(s / cfg.station_spacing).astype(int)
+        agree = ok.copy()
+        if self._offsets:
+            for i in np.nonzero(ok)[0]:
+                values = [frame[grid[i]] for frame in self._offsets if grid[i] in frame]
+                if values and abs(off[i] - float(np.median(values))) > cfg.temporal_tolerance:
+                    agree[i] = False
+        if cfg.temporal_frames > 1:
+            self._offsets.append(dict(zip(grid[ok].tolist(), off[ok].tolist())))
+        return agree
 
     def _hidden_by(self, camera: CameraModel, points: np.ndarray) -> np.ndarray:
         """(K, 2) [m] base_link x, y of the plate points the camera sees behind points (K, 3)."""
