@@ -54,8 +54,8 @@ def _error(mutate) -> str:
     (lambda d: d.update(motoin={}), ["'motoin'", "did you mean 'motion'"]),
     (lambda d: d['arc'].update(flash_fraction=1.5), ['arc.flash_fraction', '1.5']),
     (lambda d: d['arc'].update(bead_width=0.001), ['arc.bead_width', '0.001', 'narrower']),
-    (lambda d: d['torch'].update(light_direction=[0, 0, -1]), ['torch.light_direction',
-                                                                'above']),
+    (lambda d: d['torch'].update(light_direction=[0, 0, -1]),
+     ['torch.light_direction', 'above']),
     (lambda d: d['torch'].update(nozzle_radius=True), ['torch.nozzle_radius', 'True']),
     (lambda d: d['scene'].update(base='oblong'), ['scene.base', "'oblong'", "'oblique'"]),
     (lambda d: d['scene'].update(layout='t_joint'), ['scene.layout', "'t_joint'", 'butt']),
@@ -112,8 +112,8 @@ def test_the_still_scenario_never_moves():
 def test_drift_3mm_gap_reaches_its_drifts_at_ramp_time_and_stays():
     scenario = load_scenario(shipped_scenario('drift_3mm_gap'))
     m = scenario.motion
-    assert (m.start_drift, m.end_drift, m.gap_opening, m.ramp_time) == (0.0005, 0.003, 0.0008,
-                                                                      20.0)
+    assert (m.start_drift, m.end_drift, m.gap_opening, m.ramp_time) == \
+        (0.0005, 0.003, 0.0008, 20.0)
     assert np.all(scenario.lateral_offset_at(0.0) == 0.0)
     for t in (m.ramp_time, m.ramp_time + 30.0):
         lateral = scenario.lateral_offset_at(t)

@@ -109,8 +109,8 @@ def test_the_plates_are_drawn_in_motion_steps_of_a_tenth_of_a_pixel(scenario, ca
     assert camera.motion_time(0.0) == 0.0 and camera.motion_time(25.0) == 20.0
 
 
-def test_the_torch_is_drawn_at_the_projection_of_its_tip_and_nowhere_else(scenario, camera,
-                                                                         arm):
+def test_the_torch_is_drawn_at_the_projection_of_its_tip_and_nowhere_else(
+        scenario, camera, arm):
     pose = tip_over(scenario, arm, 0.3)
     bare = camera.render(3, 0.0)
     frame = camera.render(3, 0.0, torch=pose)
