@@ -421,7 +421,7 @@ class Tracking:
         self._plans: collections.OrderedDict = collections.OrderedDict()
         self._lock = threading.Lock()
         # (points or None, image stamp [s], the stamp as (sec, nanosec): kept exact, whether
-        # the detector said the seam ends at the torch)
+        # the detector said the seam ends at the torch, time.time() of its reception [s])
         self._newest: tuple | None = None
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -432,6 +432,8 @@ class Tracking:
         self.accepted = self.refused = self.ended = 0
         self.latency: collections.deque = collections.deque(maxlen=2000)   # [s]
         self.compute: collections.deque = collections.deque(maxlen=2000)   # [s]
+        # [s] this driver's share of the latency: reception of the seam -> bus process took it
+        self.in_driver: collections.deque = collections.deque(maxlen=2000)
         self._thread = threading.Thread(target=self._run, name='weld_driver_tracking',
                                         daemon=True)
         self._thread.start()
@@ -462,7 +464,7 @@ class Tracking:
             if points is None:
                 self.not_found += 1
             self._newest = (points, stamp, (msg.header.stamp.sec, msg.header.stamp.nanosec),
-                            end_of_seam)
+                            end_of_seam, time.time())
         self._wake.set()
 
     def stop(self) -> None:
@@ -521,12 +523,12 @@ class Tracking:
         t_now = state.time_from_start + max(0.0, time.monotonic() - state.stamp)
         started = time.perf_counter()
         if item is not None:
-            points, stamp, exact, end_of_seam = item
+            points, stamp, exact, end_of_seam, t_received = item
             age = max(0.0, time.time() - stamp)
             decision = tracker.on_end_of_seam(t_now - age) if end_of_seam else \
                 tracker.on_seam(points, t_now, t_now - age)
         else:
-            stamp = exact = None
+            stamp = exact = t_received = None
             decision = tracker.check_lost(t_now)
         if decision is None or decision.kind == pc.SKIP:
             return
@@ -537,6 +539,7 @@ class Tracking:
                 tracker.accepted(decision)
                 self.accepted += 1
                 self.latency.append(t_wall - stamp)
+                self.in_driver.append(t_wall - t_received)
             else:
                 self.refused += 1
                 self.log.warning(f'tracking: correction {decision.profile.seq} {text}')
@@ -576,6 +579,7 @@ class Tracking:
         tracker = self.tracker
         lat50, lat99 = _percentiles_ms(list(self.latency))
         cmp50, cmp99 = _percentiles_ms(list(self.compute))
+        drv50, drv99 = _percentiles_ms(list(self.in_driver))
         lost = ''
         state = self.node.bus.state
         if tracker is not None and state is not None and state.executing:
@@ -592,6 +596,7 @@ class Tracking:
             ('welds_ended', str(self.ended)),
             ('latency_p50_ms', lat50), ('latency_p99_ms', lat99),
             ('compute_p50_ms', cmp50), ('compute_p99_ms', cmp99),
+            ('in_driver_p50_ms', drv50), ('in_driver_p99_ms', drv99),
             ('lost_distance_mm', lost), ('other_run_ignored', str(self.runs.ignored)))]
         return status
 
