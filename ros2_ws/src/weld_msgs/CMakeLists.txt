@@ -20,10 +20,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
 )
 
 # The topic and QoS contract (python/qos.py), the header-stamp peek into serialised messages
-# (python/cdr.py) and the welding set-points a WeldTrajectory may carry (python/set_points.py)
-# are installed beside the generated Python modules, as weld_msgs.qos, weld_msgs.cdr and
-# weld_msgs.set_points, so every node imports them from the package that owns the types.
-install(FILES python/qos.py python/cdr.py python/set_points.py
+# (python/cdr.py), the welding set-points a WeldTrajectory may carry (python/set_points.py) and
+# the reasons of a tracked seam that was not found (python/tracking.py)
+# are installed beside the generated Python modules, as weld_msgs.qos, weld_msgs.cdr,
+# weld_msgs.set_points and weld_msgs.tracking, so every node imports them from the package
+# that owns the types.
+install(FILES python/qos.py python/cdr.py python/set_points.py python/tracking.py
         DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}")
 
 ament_export_dependencies(rosidl_default_runtime)

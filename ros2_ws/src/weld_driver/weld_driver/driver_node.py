@@ -45,6 +45,7 @@ from weld_msgs.msg import (ExecutionState, SeamPath, TorchState, TrackingCorrect
 from weld_msgs.qos import (DIAGNOSTICS, ESTOP, EXECUTION_STATE, JOINT_STATES, SEAM_TRACKED,
                            START_SERVICE, TCP_POSE, TORCH_STATE, TRACKING_CORRECTION,
                            TRAJECTORY, qos_for)
+from weld_msgs.tracking import END_OF_SEAM_PREFIX  # the seam is not lost on its last stretch
 from weld_node import parent_watch
 from weld_node.node_runner import declare_parameters, run_node
 from weld_node.run_id import RunFilter
@@ -458,7 +459,7 @@ class Tracking:
         points = None
         if msg.found and len(msg.points) > 0:
             points = np.array([(p.x, p.y, p.z) for p in msg.points], dtype=float)
-        end_of_seam = not msg.found and msg.reason.startswith(pc.END_OF_SEAM_PREFIX)
+        end_of_seam = not msg.found and msg.reason.startswith(END_OF_SEAM_PREFIX)
         with self._lock:
             self.received += 1
             if points is None:

@@ -75,11 +75,6 @@ MAX_JOINT_GAIN = 100.0
 #: Points in TrackingCorrection.tool_path (coarse corrected remaining tool path).
 TOOL_PATH_POINTS = 60
 
-#: Reason prefix of a tracked seam that is not found because nothing of the seam is left past
-#: the torch (weld_perception.seam_tracking.END_OF_SEAM; the driver may not import the
-#: detector): not a lost seam.
-END_OF_SEAM_PREFIX = 'end of the seam: '
-
 #: Decision kinds.
 CORRECT, END_WELD, REFUSE, SKIP = 'correct', 'end_weld', 'refuse', 'skip'
 

@@ -46,12 +46,14 @@ import numpy as np
 from weld_geometry import polyline
 from weld_geometry.arm_model import ArmModel
 from weld_geometry.forward_kinematics import dh_transform, forward_position
+# The reasons of a flash frame and of the last stretch (nothing left ahead of the torch): the
+# words are the message package's, so the driver and the report read the same ones.
+from weld_msgs.tracking import END_OF_SEAM_PREFIX as END_OF_SEAM
+from weld_msgs.tracking import FLASH_PREFIX
 
 from weld_perception.camera_model import CameraModel
 from weld_perception.seam_profiles import measure_profiles, sample_profiles
 
-FLASH_PREFIX = 'flash frame rejected: '   # reason of a flash frame
-END_OF_SEAM = 'end of the seam: '         # reason where nothing is left ahead of the torch
 FLASH_GRID_STEP = 8          # [px] spacing of the pixels whose grey level the flash check uses
 SATURATED = 250              # [grey] a pixel at least this bright is saturated
 _RANSAC_TRIALS = 64          # line hypotheses tried for the robust start of the fit

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from weld_geometry.polyline import project_to_polyline
+from weld_msgs.tracking import END_OF_SEAM_PREFIX, FLASH_PREFIX
 
-FLASH_REASON = 'flash frame rejected'     # the start of seam_detector's reason for one
 
 
 def ground_truth_index(stamps_ns: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
@@ -118,10 +118,12 @@ def tracking_summary(corrections: list, tracked: list[tuple[int, bool, str]],
         'max_applied_offset_mm': (round(max(abs(c.applied_offset) for c in accepted) * 1e3, 4)
                                   if accepted else 0.0),
         'tracked_frames': sum(1 for _, found, _ in tracked if found),
-        'tracking_lost_frames': sum(1 for _, found, reason in tracked
-                                    if not found and not reason.startswith(FLASH_REASON)),
+        'tracking_lost_frames': sum(1 for _, found, reason in tracked if not found and not
+                                    reason.startswith((FLASH_PREFIX, END_OF_SEAM_PREFIX))),
+        'end_of_seam_frames': sum(1 for _, found, reason in tracked
+                                  if not found and reason.startswith(END_OF_SEAM_PREFIX)),
         'flash_frames_rejected': sum(1 for _, found, reason in tracked
-                                     if not found and reason.startswith(FLASH_REASON)),
+                                     if not found and reason.startswith(FLASH_PREFIX)),
         'ended_by_tracking': ended[0].reason if ended else '',
     }
     if moving is not None:
