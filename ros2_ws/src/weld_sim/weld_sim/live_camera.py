@@ -374,6 +374,7 @@ class LiveCamera:
         self._flash_grid = np.mgrid[0:fh, 0:fw].astype(np.float32) * FLASH_SCALE \
             + (FLASH_SCALE - 1) / 2.0
         self._plates_cache: tuple[float, np.ndarray] | None = None
+        self._torch_cache: tuple | None = None
         self.warp_residual_px = 0.0
         if not scenario.motion.is_still:
             self.warp_residual_px = max(
@@ -519,41 +520,71 @@ class LiveCamera:
 
     @staticmethod
     def _circle_points(a: np.ndarray, b: np.ndarray, radius: float, n: int = 16) -> np.ndarray:
+        """(2n, 3) [m] points on the end circles of the cylinder a -> b of radius [m]."""
         axis = b - a
-        axis = axis / max(np.linalg.norm(axis), 1e-12)
-        helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        e1 = np.cross(axis, helper)
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(axis, e1)
+        axis = axis / max(math.sqrt(float(axis @ axis)), 1e-12)
+        ax, ay, az = axis
+        # a unit vector across the axis (cross product with x or y, written out: np.cross is
+        # slow on single vectors), and a second one across both
+        e1 = np.array([0.0, az, -ay]) if abs(ax) < 0.9 else np.array([-az, 0.0, ax])
+        e1 /= math.sqrt(float(e1 @ e1))
+        e2 = np.array([ay * e1[2] - az * e1[1], az * e1[0] - ax * e1[2],
+                       ax * e1[1] - ay * e1[0]])
         ang = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
         ring = radius * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
         return np.vstack([a + ring, b + ring])
 
+    def _torch_geometry(self, pose: TorchPose) -> list[tuple[np.ndarray | None, np.ndarray |
+                                                             None, np.ndarray | None, int]]:
+        """Per part (lowest first): its outline, its highlight and its shadow in the image
+        (convex polygons (K, 2) [px], None where not drawable) and its grey [DN]; the last
+        pose's is kept (the outline, the shadow and the tests all ask for it)."""
+        key = tuple(np.concatenate([np.ravel(v) for v in (pose.tip, pose.axis, pose.elbow,
+                                                          pose.shoulder) if v is not None]))
+        if self._torch_cache is not None and self._torch_cache[0] == key:
+            return self._torch_cache[1]
+        light = self._light
+        parts = self._torch_parts(pose)
+        body, glint, shade = [], [], []
+        for a, b, radius, _grey in parts:
+            pts = self._circle_points(a, b, radius)
+            body.append(pts)
+            axis = (b - a) / max(np.linalg.norm(b - a), 1e-12)
+            side = light - axis * float(light @ axis)
+            norm = float(np.linalg.norm(side))
+            off = side / norm * radius * 0.45 if norm > 1e-6 else np.zeros(3)
+            glint.append(self._circle_points(a + off, b + off, radius * 0.3, 8))
+            height = pts[:, 2] - self.plate_z
+            shade.append(pts - light[None, :] * (height / light[2])[:, None]
+                         if np.all(height >= -1e-3) else None)
+        sizes = [len(x) for x in body] + [len(x) for x in glint] + \
+            [len(x) for x in shade if x is not None]
+        px, ok = self.project(np.vstack(body + glint + [x for x in shade if x is not None]))
+        cuts = np.cumsum([0] + sizes)
+        chunks = [(px[i:j], ok[i:j]) for i, j in zip(cuts[:-1], cuts[1:])]
+
+        def hull(chunk):
+            pts, good = chunk
+            return cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2) if good.all() \
+                else None
+        n = len(parts)
+        shade_chunks = iter(chunks[2 * n:])
+        out = [(hull(chunks[i]), hull(chunks[n + i]),
+                hull(next(shade_chunks)) if shade[i] is not None else None, parts[i][3])
+               for i in range(n)]
+        self._torch_cache = (key, out)
+        return out
+
     def torch_polygons(self, pose: TorchPose) -> list[tuple[np.ndarray, int]]:
         """The torch's outline in the image: convex polygons (K, 2) [px] with their grey
         [DN], in drawing order (a part too near the camera is left out)."""
-        out = []
-        for a, b, radius, grey in self._torch_parts(pose):
-            px, ok = self.project(self._circle_points(a, b, radius))
-            if not ok.all():
-                continue
-            out.append((cv2.convexHull(px.astype(np.float32)).reshape(-1, 2), grey))
-        return out
+        return [(outline, grey) for outline, _g, _s, grey in self._torch_geometry(pose)
+                if outline is not None]
 
     def shadow_polygons(self, pose: TorchPose) -> list[np.ndarray]:
         """The torch's shadow on the plate plane in the image: convex polygons (K, 2) [px]."""
-        light = self._light
-        out = []
-        for a, b, radius, _grey in self._torch_parts(pose):
-            pts = self._circle_points(a, b, radius)
-            height = pts[:, 2] - self.plate_z
-            if np.any(height < -1e-3):
-                continue
-            on_plate = pts - light[None, :] * (height / light[2])[:, None]
-            px, ok = self.project(on_plate)
-            if ok.all():
-                out.append(cv2.convexHull(px.astype(np.float32)).reshape(-1, 2))
-        return out
+        return [shadow for _o, _g, shadow, _grey in self._torch_geometry(pose)
+                if shadow is not None]
 
     def _draw_shadow(self, img: np.ndarray, pose: TorchPose) -> None:
         strength = self.scenario.torch.shadow_strength
@@ -582,25 +613,13 @@ class LiveCamera:
         img[r0:r1, c0:c1] = cv2.multiply(roi, 255 - full, scale=1.0 / 255.0)
 
     def _draw_torch(self, img: np.ndarray, pose: TorchPose) -> None:
-        light = self._light
-        for a, b, radius, grey in self._torch_parts(pose):
-            px, ok = self.project(self._circle_points(a, b, radius))
-            if not ok.all():
+        for outline, glint, _shadow, grey in self._torch_geometry(pose):
+            if outline is None:
                 continue
-            hull = cv2.convexHull(px.astype(np.float32)).reshape(-1, 2)
-            cv2.fillConvexPoly(img, np.round(hull * 16).astype(np.int32), int(grey),
+            cv2.fillConvexPoly(img, np.round(outline * 16).astype(np.int32), int(grey),
                                cv2.LINE_AA, shift=4)
-            # a highlight along the side that faces the lamp
-            axis = (b - a) / max(np.linalg.norm(b - a), 1e-12)
-            side = light - axis * np.dot(light, axis)
-            norm = np.linalg.norm(side)
-            if norm < 1e-6:
-                continue
-            off = side / norm * radius * 0.45
-            px, ok = self.project(self._circle_points(a + off, b + off, radius * 0.3, 8))
-            if ok.all():
-                hull = cv2.convexHull(px.astype(np.float32)).reshape(-1, 2)
-                cv2.fillConvexPoly(img, np.round(hull * 16).astype(np.int32),
+            if glint is not None:       # a highlight along the side that faces the lamp
+                cv2.fillConvexPoly(img, np.round(glint * 16).astype(np.int32),
                                    int(min(255, grey + HIGHLIGHT_DN)), cv2.LINE_AA, shift=4)
 
     # -- bead ---------------------------------------------------------------------------------
