@@ -7,7 +7,9 @@ default camera, and publishes what a real camera and the bags publish:
 - /camera/image_raw (sensor_msgs/Image, mono8 or bgr8; ``encoding: raw``) or
   /camera/image_raw/compressed (JPEG; ``encoding: jpeg``), and /camera/camera_info (the
   scenario's camera, weld_perception.camera_model), both stamped with the ROS clock at capture,
-  frame camera_optical_frame;
+  frame camera_optical_frame: the scene (joints, arc, heat time) is taken when a frame's
+  rendering starts (its exposure), the stamp when the image is ready (its read-out, a few ms
+  later), as camera_node stamps a frame when the device hands it over;
 - /ground_truth/seam (weld_msgs/SeamPath, run_id '', frame base_link, metres on the plate
   plane, start to end, the stamp of the frame it belongs to): with every frame while the plates
   move, at least every ``ground_truth_period`` otherwise;
@@ -222,8 +224,9 @@ class CameraSimNode(Node):
             self._stop.wait(max(0.0, start + (slot + 1) * period - time.monotonic()))
 
     def _frame(self, slot: int) -> None:
+        # the scene as it is now (the exposure); the stamp when the frame is ready (the
+        # read-out), as camera_node stamps a frame when the device hands it over
         now = self.get_clock().now()
-        stamp = now.to_msg()                            # at capture
         with self._lock:
             q, arc_on, heat_start = self._q, self._arc_on, self._heat_start_ns
         heat = max(0.0, (now.nanoseconds - heat_start) * 1e-9) if heat_start else 0.0
@@ -233,6 +236,8 @@ class CameraSimNode(Node):
         t0 = time.monotonic()
         frame = self.camera.render(slot, heat, pose, arc_on, self.bead)
         self._render_s = time.monotonic() - t0
+        ready = self.get_clock().now()
+        stamp = ready.to_msg()
         if self.encoding == 'raw':
             msg = Image()
             pixels = frame.image if self.pixel_format == 'mono8' else \
@@ -246,7 +251,7 @@ class CameraSimNode(Node):
         self.image_pub.publish(msg)
         self.info.header.stamp = stamp
         self.info_pub.publish(self.info)
-        self._publish_truth(heat, frame.motion_time_s, stamp, now.nanoseconds)
+        self._publish_truth(heat, frame.motion_time_s, stamp, ready.nanoseconds)
         self.frames += 1
         self.flashes += int(frame.flash)
         self.heat_time = heat
