@@ -174,6 +174,27 @@ def test_watchdog_gap_aborts(arm, make_plan):
     assert cmd.state == ex.ABORTED and 'watchdog' in cmd.reason and not cmd.want_arc
 
 
+def test_a_late_period_resumes_the_plan_where_it_was_instead_of_jumping_ahead(arm, make_plan):
+    """A 60 ms stall (a busy host, short of the watchdog) moves the set point by at most
+    max_plan_step of the plan, so the servos are not left 60 ms behind; the plan then runs
+    to its end, later by the stall."""
+    params = ex.ExecutorParams(auto_start=True, watchdog_timeout=0.1, max_plan_step=0.015)
+    e = ex.Executor(arm, params)
+    plan = make_plan()
+    e.offer_plan(plan)
+    cmds = run(e, plan.positions[0], steps=150)
+    now, q = cmds[-1][0], cmds[-1][1].goal
+    before = e.trajectory.sample(e._t_exec)[0]
+    cmd = e.step(now + 0.06, q)
+    assert cmd.state == ex.EXECUTING and cmd.following_error < 1e-9
+    moved = np.max(np.abs(cmd.goal - before))
+    expected = np.max(np.abs(e.trajectory.sample(e._t_exec)[0] - before))
+    assert moved == pytest.approx(expected) and e._t_exec == pytest.approx(149 * 0.005 + 0.015)
+    rest = run(e, cmd.goal, t0=now + 0.065, until=lambda c: c.state == ex.DONE, steps=5000)
+    assert rest[-1][1].state == ex.DONE
+    assert rest[-1][0] == pytest.approx(plan.duration + 0.045, abs=0.011)
+
+
 def test_bus_fault_aborts_and_torque_off_without_hold(arm, make_plan):
     e = ex.Executor(arm, ex.ExecutorParams(auto_start=True, hold_on_fault=False))
     plan = make_plan()

@@ -47,6 +47,7 @@ from weld_driver.servo_bus import ServoBus, joint_servos
 NODE_TIMEOUT_S = 1.0       # [s] no heartbeat from the node this long: e-stop (arc off, hold)
 BUS_RETRY_PERIOD_S = 1.0   # [s] between attempts to open and set up the servo bus
 STOP_TIMEOUT_S = 5.0       # [s] the node waits this long for the bus process to stop
+PLAN_STEP_PERIODS = 3.0    # the plan advances at most this many control periods per period
 EXIT_DEADLINE_S = 3.0      # [s] a bus process told to stop has ended by then, or exits anyway
 
 
@@ -135,6 +136,7 @@ class BusProcess:
         self.arm = load_arm(config.arm_file or None)
         self.torch = torch.Torch(torch.make_backend(config.torch_backend, config.torch_port),
                                  config.executor.preflow_time, config.postflow_time)
+        config.executor.max_plan_step = PLAN_STEP_PERIODS / config.control_rate_hz
         self.executor = ex.Executor(self.arm, config.executor, torch_ready=self._torch_ready)
         self.bus = ServoBus(joint_servos(self.arm), config.port, config.baud_rate,
                             config.servo_model, config.latency_timer_ms, config.bus_retries)

@@ -237,12 +237,17 @@ class Command:
 
 @dataclasses.dataclass
 class ExecutorParams:
-    """following_error_limit [rad]; watchdog_timeout [s]; preflow_time [s]; start_tolerance
-    [rad]; auto_start: execute the first valid plan without /weld/start; hold_on_fault: hold
-    position after a fault (False: torque off)."""
+    """following_error_limit [rad]; watchdog_timeout [s]; max_plan_step [s]; preflow_time [s];
+    start_tolerance [rad]; auto_start: execute the first valid plan without /weld/start;
+    hold_on_fault: hold position after a fault (False: torque off)."""
 
     following_error_limit: float = 0.1
     watchdog_timeout: float = 0.1
+    # [s] the most the plan time advances in one control period. A period that comes late (a
+    # busy host) resumes the plan where it was instead of skipping ahead: the set point never
+    # jumps by more than this much of the plan (the arm slows for the stall; nothing else
+    # changes), so a stall short of the watchdog cannot turn into a following-error fault.
+    max_plan_step: float = 0.015
     preflow_time: float = 0.3
     start_tolerance: float = 0.02
     auto_start: bool = False
@@ -269,8 +274,8 @@ class Executor:
         self.trajectory: Trajectory | None = None
         self._start_requested = False
         self._auto_start_used = False
-        self._t0 = 0.0
-        self._t_exec = 0.0
+        self._t_prev = 0.0     # [s] time of the last executing period
+        self._t_exec = 0.0     # [s] the plan's clock: at most max_plan_step per period
         self._last_step: float | None = None
         self._last_goal: np.ndarray | None = None
         self._hold: np.ndarray | None = None
@@ -477,7 +482,7 @@ class Executor:
         self.trajectory = Trajectory(self.plan, measured, self.arm, self.params.start_tolerance)
         self.correction = None
         self.corrections_taken = 0
-        self._t0 = now
+        self._t_prev = now
         self._t_exec = 0.0
         self._hold = None
         self.state, self.reason = EXECUTING, ''
@@ -488,7 +493,8 @@ class Executor:
 
     def _execute(self, now: float, measured: np.ndarray) -> Command:
         traj = self.trajectory
-        self._t_exec = now - self._t0
+        self._t_exec += min(max(now - self._t_prev, 0.0), self.params.max_plan_step)
+        self._t_prev = now
         if measured is None or not np.all(np.isfinite(measured)):
             return self._fault('no measured position while executing', None)
         err = np.abs(self._last_goal - measured)

@@ -29,6 +29,9 @@ def test_the_sim_graph_starts_the_simulators_and_driver_first_and_the_camera_las
     assert driver['torch_backend'] == 'relay' and driver['auto_start'] == 'false'
     assert graph[0][0].link() == tmp_path / 'ttyWELD0'
     assert graph[-1][0].args == [str(tmp_path / 'a.mcap'), '--loop', '--restamp']
+    # the bus, its simulator and the arc's guard keep their priority; the rest yields to them
+    assert {spec.name for spec, _ in graph if spec.nice > 0} == {
+        'trajectory_planner', 'anfis_ik', 'seam_detector', 'bag_player'}
 
 
 def test_hardware_uses_the_given_ports_and_no_simulator(tmp_path):

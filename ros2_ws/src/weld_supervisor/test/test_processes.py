@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
 import signal
 import sys
@@ -37,6 +38,18 @@ def test_a_child_logs_to_its_file_makes_its_link_and_ends_on_sigint(tmp_path):
     assert not child.alive()
     log = (tmp_path / 'child.log').read_text()
     assert 'child up' in log and 'child stopped' in log
+
+
+def test_a_background_child_runs_nicer_and_so_do_its_threads(tmp_path):
+    spec = NodeSpec('child', 'none', 'none', ['--link', str(tmp_path / 'tty0')], nice=5)
+    child = NodeProcess(spec, [sys.executable, '-c', CHILD, '--link', str(tmp_path / 'tty0')],
+                        tmp_path, cwd=tmp_path)
+    try:
+        assert child.wait_for_link(timeout=30.0)
+        mine = os.getpriority(os.PRIO_PROCESS, 0)
+        assert os.getpriority(os.PRIO_PROCESS, child.pid) == min(mine + 5, 19)
+    finally:
+        child.stop(timeout=30.0)
 
 
 def test_a_child_that_ignores_sigint_and_sigterm_is_killed(tmp_path):

@@ -14,6 +14,12 @@ RELAY_EVENTS = 'relay_events.jsonl'   # relay_guard's log of every relay switch,
 # The nodes that make or take a plan message; they get the run id (parameter run_id) and take
 # only their own run's messages (weld_node.run_id).
 RUN_NODES = ('seam_detector', 'anfis_ik', 'trajectory_planner', 'weld_driver')
+# Where the system refuses real-time priority (no CAP_SYS_NICE), the servo bus loop, its
+# simulator and the relay guard still win the cores against the camera, the perception and the
+# planning: those run this much nicer (a late frame costs nothing, a late bus period an abort).
+NICE_BACKGROUND = 5
+BACKGROUND_NODES = ('trajectory_planner', 'anfis_ik', 'seam_detector', 'camera_sim',
+                    'camera_node', 'bag_player', 'bag_recorder')
 
 
 def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
@@ -66,6 +72,9 @@ def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
                                 *(['--overwrite'] if options.overwrite else [])],
                                ros_node='bag_recorder',
                                params=False), {}))
+    for spec, _ in graph:
+        if spec.name in BACKGROUND_NODES:
+            spec.nice = NICE_BACKGROUND
     if options.run_id:
         for spec, overrides in graph:
             if spec.name in RUN_NODES:

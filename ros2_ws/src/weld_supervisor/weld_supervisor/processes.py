@@ -27,6 +27,7 @@ class NodeSpec:
     args: list[str]
     ros_node: str = ''        # node name in the ROS graph, when it is a ROS node ('' = none)
     params: bool = True       # takes --ros-args --params-file <package config>
+    nice: int = 0             # niceness added at start (> 0: yields the cores to the others)
 
     def link(self) -> pathlib.Path | None:
         """The device link a simulator makes (its --link argument), or None."""
@@ -100,6 +101,12 @@ class NodeProcess:
         # killed entry script cannot do that: then the kernel's SIGTERM ends every child.
         self.popen = subprocess.Popen(wrapped, stdout=self._log, stderr=subprocess.STDOUT,
                                       start_new_session=True, cwd=cwd, env=env)
+        if spec.nice > 0:       # before the child's interpreter starts any thread (inherited)
+            try:
+                os.setpriority(os.PRIO_PROCESS, self.popen.pid,
+                               min(os.getpriority(os.PRIO_PROCESS, 0) + spec.nice, 19))
+            except OSError:     # it already ended: its exit code says why
+                pass
 
     @property
     def pid(self) -> int:

@@ -18,7 +18,6 @@ from weld_geometry.polyline import project_to_polyline
 from weld_msgs.tracking import END_OF_SEAM_PREFIX, FLASH_PREFIX
 
 
-
 def ground_truth_index(stamps_ns: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
     """For each time t_ns, the index of the newest ground truth stamped at or before it (the
     first one for times before it). stamps_ns must increase."""
