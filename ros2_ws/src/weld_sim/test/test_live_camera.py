@@ -207,6 +207,11 @@ def test_same_inputs_give_the_same_bytes(scenario, camera, arm):
     whole.items = list(bead.items)
     alone = LiveCamera(scenario).render(52, 7.0, torch=poses[-1], arc_on=True, bead=whole)
     assert np.array_equal(alone.image, first[-1])
+    # and plates drawn ahead of time (prefetch, between frames) are the same plates
+    early = LiveCamera(scenario)
+    assert early.prefetch(7.0) and not early.prefetch(7.0)
+    ahead = early.render(52, 7.0, torch=poses[-1], arc_on=True, bead=whole)
+    assert np.array_equal(ahead.image, first[-1])
 
 
 def test_a_torch_pose_from_the_joints_follows_forward_kinematics(arm):

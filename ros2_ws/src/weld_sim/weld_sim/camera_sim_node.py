@@ -221,6 +221,11 @@ class CameraSimNode(Node):
                 stats[3] = max(stats[3], dt)
                 stats[4] += self._render_s
                 self.skipped += missed
+            # the plates of the next frame, drawn now if they will change and there is time
+            # (a redraw takes ~10 ms of CPU): that frame then costs no more than the others
+            left = start + (slot + 1) * period - time.monotonic()
+            if left > 0.4 * period and self._heat_start_ns is not None:
+                self.camera.prefetch(self.heat_time + period)
             self._stop.wait(max(0.0, start + (slot + 1) * period - time.monotonic()))
 
     def _frame(self, slot: int) -> None:

@@ -373,7 +373,7 @@ class LiveCamera:
         fh, fw = -(-h // FLASH_SCALE), -(-w // FLASH_SCALE)
         self._flash_grid = np.mgrid[0:fh, 0:fw].astype(np.float32) * FLASH_SCALE \
             + (FLASH_SCALE - 1) / 2.0
-        self._plates_cache: tuple[float, np.ndarray] | None = None
+        self._plates_cache: dict[float, np.ndarray] = {}    # motion time [s] -> plates
         self._torch_cache: tuple | None = None
         self.warp_residual_px = 0.0
         if not scenario.motion.is_still:
@@ -440,8 +440,9 @@ class LiveCamera:
         ramp = self.scenario.ramp(t)
         if ramp == 0.0:
             return lay.rest
-        if self._plates_cache is not None and self._plates_cache[0] == t:
-            return self._plates_cache[1]
+        cached = self._plates_cache.get(t)
+        if cached is not None:
+            return cached
         warps, _ = self._plate_warps(t)
         out = lay.bg.copy()
         flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
@@ -465,8 +466,20 @@ class LiveCamera:
                     a = cv2.warpAffine(alpha, mt, size, flags=flags,
                                        borderMode=cv2.BORDER_CONSTANT, borderValue=0)
                     out[box] = _composite(out[box], p, a)
-        self._plates_cache = (t, out)
+        if len(self._plates_cache) >= 2:                   # the shown state and the next
+            self._plates_cache.pop(next(iter(self._plates_cache)))
+        self._plates_cache[t] = out
         return out
+
+    def prefetch(self, heat_time_s: float) -> bool:
+        """Draw the plates of a coming frame now (in the time between frames), so that the
+        frame finds them drawn; True when this drew anything. The frame is the same either
+        way."""
+        t = self.motion_time(heat_time_s)
+        if self.scenario.ramp(t) == 0.0 or t in self._plates_cache:
+            return False
+        self.plates_at(heat_time_s)
+        return True
 
     # -- projection ---------------------------------------------------------------------------
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
