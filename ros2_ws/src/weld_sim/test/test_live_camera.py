@@ -101,6 +101,23 @@ def test_the_rendered_joint_is_where_the_ground_truth_says(scenario, camera):
     assert camera.warp_residual_px < 0.05
 
 
+def test_the_seam_detector_finds_the_moved_seam_where_the_ground_truth_is(scenario, camera):
+    """The detector, which knows nothing of the renderer, on the frame after a 3 mm drift."""
+    from weld_perception.seam_detector import SeamDetector, seam_in_base
+    frame = camera.render(11, 25.0)
+    result = SeamDetector().detect(frame.image)
+    assert result.found, result.reason
+    points, _gap = seam_in_base(result, scenario.camera)
+    a, b = scenario.edges_at(frame.motion_time_s, 2)
+    start, end = (a[0] + b[0]) / 2, (a[1] + b[1]) / 2
+    d = (end - start) / np.linalg.norm(end - start)
+    lateral = (points[:, :2] - start) @ np.array([-d[1], d[0]])
+    assert len(points) >= 10
+    assert np.sqrt(np.mean(lateral ** 2)) < 0.02e-3         # [m] 0.1 px; 5 um measured
+    p0, _d, nrm, _length = scenario.chord()                 # the seam at rest
+    assert np.max(np.abs((points[:, :2] - p0) @ nrm)) > 2e-3   # it did see the drift
+
+
 def test_the_plates_are_drawn_in_motion_steps_of_a_tenth_of_a_pixel(scenario, camera):
     px = [scenario.seam_px_at(camera.motion_time(t)) for t in np.linspace(0.0, 20.0, 601)]
     exact = [scenario.seam_px_at(t) for t in np.linspace(0.0, 20.0, 601)]
