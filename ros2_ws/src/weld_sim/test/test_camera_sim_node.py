@@ -121,27 +121,34 @@ def test_the_node_publishes_the_camera_and_the_truth_and_draws_the_torch(ros_con
         node.destroy_node()
 
 
-@pytest.mark.parametrize('encoding', ['jpeg'])
-def test_jpeg_frames_go_out_compressed(ros_context, encoding):
+@pytest.mark.parametrize('encoding, pixel_format', [('jpeg', 'mono8'), ('raw', 'bgr8')])
+def test_jpeg_and_bgr8_frames(ros_context, encoding, pixel_format):
     from rclpy.parameter import Parameter
-    from sensor_msgs.msg import CompressedImage
-    from weld_msgs.qos import IMAGE_COMPRESSED, qos_for
-    from weld_perception.image_conversion import compressed_to_array
+    from sensor_msgs.msg import CompressedImage, Image
+    from weld_msgs.qos import IMAGE_COMPRESSED, IMAGE_RAW, qos_for
+    from weld_perception.image_conversion import compressed_to_array, image_to_array
 
     from weld_sim.camera_sim_node import CameraSimNode
     from weld_sim.cell_scenario import shipped_scenario
 
     node = CameraSimNode(context=ros_context.context, parameter_overrides=[
         Parameter('scenario', value=str(shipped_scenario('drift_3mm_gap'))),
-        Parameter('fps', value=5.0), Parameter('encoding', value=encoding)])
+        Parameter('fps', value=5.0), Parameter('encoding', value=encoding),
+        Parameter('pixel_format', value=pixel_format)])
     ros_context.executor.add_node(node)
     got = []
-    ros_context.node.create_subscription(CompressedImage, IMAGE_COMPRESSED, got.append,
-                                         qos_for(IMAGE_COMPRESSED))
+    msg_type, topic = (CompressedImage, IMAGE_COMPRESSED) if encoding == 'jpeg' else \
+        (Image, IMAGE_RAW)
+    ros_context.node.create_subscription(msg_type, topic, got.append, qos_for(topic))
     try:
         assert ros_context.spin_until(lambda: got, 60.0), (node.state, node.error)
-        assert got[-1].format == 'jpeg'
-        assert compressed_to_array(got[-1], mono=True).shape == (1024, 1280)
+        if encoding == 'jpeg':
+            assert got[-1].format == 'jpeg'
+            assert compressed_to_array(got[-1], mono=True).shape == (1024, 1280)
+        else:
+            pixels = image_to_array(got[-1])
+            assert got[-1].encoding == 'bgr8' and pixels.shape == (1024, 1280, 3)
+            assert np.array_equal(pixels[..., 0], pixels[..., 2])     # the same grey
     finally:
         ros_context.executor.remove_node(node)
         node.destroy_node()
