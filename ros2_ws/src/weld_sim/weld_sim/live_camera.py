@@ -12,14 +12,17 @@ Speed (real time at 30 fps on one core): everything heavy is drawn once per scen
 plates, textures and light as the bags), split into a background (table, the dark floor of the
 joint) and one premultiplied layer and coverage per plate, 8 bit. Per frame only this runs: an
 affine warp of each plate (fitted to the plate-plane motion projected through the camera,
-residual ``warp_residual_px``), in 64 px tiles that skip what no plate can reach and composite
-only where a plate edge can be; the bead (drawn incrementally, segment by segment, combined by
-maximum, so it does not depend on how the frames were cut); the torch as convex polygons; the
-glare as a precomputed sprite; flashes at 1/8 resolution, scaled up; noise from a precomputed
-bank at a random offset per frame. A frame takes about 5-10 ms (README).
+residual ``warp_residual_px``), in 32 px tiles merged along rows, that skip what no plate can
+reach and composite only where a plate edge can be, and only when the drawn motion changes
+(steps of MOTION_STEP_PX; ``prefetch`` draws the next step between frames); the bead (drawn
+incrementally, segment by segment, combined by maximum, so it does not depend on how the frames
+were cut); the torch as convex polygons; the glare as a precomputed sprite; flashes at 1/8
+resolution, scaled up; noise from a precomputed bank at a random offset per frame. A frame
+takes 4-7 ms of CPU on average, a plate redraw 10-15 ms more (README).
 
 Determinism: a frame is a function of the scenario, the frame index, the heat time, the torch
-pose, the arc state and the bead's points: every random choice is drawn from
+pose, the arc state and the bead's points (not of what was drawn before or cached): every
+random choice is drawn from
 ``numpy.random.default_rng([scene.seed, 14, frame_index])``. Same inputs, same bytes.
 
 Not modelled: the bead and the tack welds do not move with the plates (scenarios whose plates
