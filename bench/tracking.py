@@ -54,33 +54,38 @@ def weld(scenario: str, tracking: bool, out: pathlib.Path, timeout: float) -> di
 
 
 def camera_fps(frames: int) -> dict:
-    """Frames per second of the live renderer (torch and arc in view) and of the bag
-    renderer, 1280x1024, in this process (one core)."""
-    import numpy as np
-
+    """Frames per second of the live renderer (plates moving, torch along the seam, arc on,
+    bead growing) and of the bag renderer, 1280x1024, in this process (one core)."""
+    from weld_geometry.arm_model import load_arm
+    from weld_kinematics.kinematics import inverse_position
     from weld_sim.cell_scenario import load_scenario
-    from weld_sim.live_camera import LiveCamera
+    from weld_sim.live_camera import BeadTrack, LiveCamera, torch_pose_from_joints
     from weld_sim.scene_renderer import render_frame
     from weld_sim.scene_spec import scene_by_name
+    arm = load_arm()
     scenario = load_scenario(SCENARIOS / f'{HEADLINE}.yaml')
     camera = LiveCamera(scenario)
-    seam = scenario.seam_at(0.0)
-    camera.render(0.0, seam[0], arc_on=False)              # warm-up: the static base
+    seam = scenario.seam_at(0.0, n=frames)
+    q = inverse_position(arm, seam + [0.0, 0.0, arm.contact_tip_to_work]).q
+    bead = BeadTrack()
+    camera.render(0, 0.0, torch_pose_from_joints(arm, q[0]))      # warm-up: the static base
+    ramp = scenario.motion.ramp_time
     t0 = time.perf_counter()
     for k in range(frames):
-        s = k / max(frames - 1, 1)
-        tip = seam[0] + (seam[-1] - seam[0]) * s
-        camera.render(k / 30.0, tip, arc_on=True)
+        bead.add(seam[k, :2], True)
+        camera.render(k + 1, ramp * k / frames, torch_pose_from_joints(arm, q[k]), arc_on=True,
+                      bead=bead)
     live = frames / (time.perf_counter() - t0)
     spec = scene_by_name('oblique')
     render_frame(spec, 0)
+    n_bag = max(frames // 4, 5)
     t0 = time.perf_counter()
-    for k in range(max(frames // 4, 5)):
+    for k in range(n_bag):
         render_frame(spec, k + 1)
-    bag = max(frames // 4, 5) / (time.perf_counter() - t0)
+    bag = n_bag / (time.perf_counter() - t0)
     return {'camera_sim_fps': round(live, 1), 'bag_renderer_fps': round(bag, 1),
             'camera_sim_vs_bag_renderer': round(live / bag, 2),
-            'camera_shape': list(np.shape(camera.render(0.0, seam[0], arc_on=True)))}
+            'camera_size': [camera.width, camera.height]}
 
 
 def main() -> int:

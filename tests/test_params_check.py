@@ -17,7 +17,7 @@ from weld_node.parameters import check_params_file, config_file_problems, node_t
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 NODES = ('seam_detector', 'camera_node', 'anfis_ik', 'trajectory_planner', 'weld_driver',
-         'bag_player', 'bag_recorder')
+         'bag_player', 'bag_recorder', 'camera_sim')
 
 
 def test_every_node_of_the_stack_has_a_table():

@@ -73,6 +73,34 @@ def test_a_calibration_on_another_plate_plane_is_refused_naming_both(tmp_path):
         preflight(StackOptions(bag=bag, params=params))
 
 
+SCENARIOS = pathlib.Path(__file__).resolve().parents[2] / 'weld_sim' / 'config' / 'scenarios'
+
+
+def test_a_shipped_scenario_passes_and_a_broken_or_foreign_one_is_refused_by_name(tmp_path):
+    import dataclasses
+
+    import numpy as np
+    from weld_perception.camera_model import load_camera_model, save_calibration
+    preflight(StackOptions(scenario=SCENARIOS / 'drift_3mm_gap.yaml'))
+    with pytest.raises(StackError, match='--scenario .*nowhere.yaml: no such file'):
+        preflight(StackOptions(scenario=tmp_path / 'nowhere.yaml'))
+    text = (SCENARIOS / 'drift_3mm_gap.yaml').read_text()
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text(text.replace('ramp_time: 20.0', 'ramp_time: -3.0'))
+    with pytest.raises(StackError, match='ramp_time'):
+        preflight(StackOptions(scenario=broken))
+    # rendered through a camera 4 px off the detector's: refused, naming what to do
+    base = load_camera_model()
+    k = np.array(base.camera_matrix, float)
+    k[0, 2] += 4.0
+    other = save_calibration(dataclasses.replace(base, camera_matrix=k), tmp_path / 'cam.yaml')
+    foreign = tmp_path / 'foreign.yaml'
+    foreign.write_text(text.replace("calibration_file: ''", f"calibration_file: '{other}'"))
+    with pytest.raises(StackError, match=r'px from the camera seam_detector uses .* same '
+                                         'calibration_file'):
+        preflight(StackOptions(scenario=foreign))
+
+
 def test_a_report_folder_that_cannot_be_written_is_refused_at_start(tmp_path):
     from weld_supervisor.preflight import check_output_paths
     blocker = tmp_path / 'a_file'

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import pathlib
 
+import numpy as np
+
 from weld_supervisor.errors import StackError
 from weld_supervisor.options import StackOptions
 
@@ -36,6 +38,8 @@ def preflight(options: StackOptions, bundled_bags: pathlib.Path | None = None) -
     from weld_anfis.ik_model import IKModel, default_model_file
     IKModel.load(default_model_file(), arm)     # refuses a model trained for another arm
     camera = _check_calibration(options)
+    if options.scenario is not None:
+        check_scenario(options.scenario, camera)
     from weld_geometry.errors import ArmFileError
     try:                    # the arm file owns the plate plane; the calibration must agree
         arm.check_plate_surface_z(camera.plate_surface_z, 'the seam detector calibration')
@@ -127,6 +131,34 @@ def _check_calibration(options: StackOptions):
                 raise StackError(f'--params {options.params}: camera_node calibration_file: '
                                  f'{exc}') from None
     return camera
+
+
+SCENARIO_CAMERA_TOLERANCE_PX = 0.5   # [px] the simulated camera and the detector's must agree
+
+
+def check_scenario(path: pathlib.Path, camera) -> None:
+    """Refuse a --scenario that does not load (weld_sim.cell_scenario names the file, key and
+    value), or that renders through another camera than the one seam_detector calibrates with:
+    the detector would measure the seam through the wrong camera, millimetres off."""
+    from weld_perception.camera_model import camera_disagreement_px
+    from weld_sim.cell_scenario import load_scenario
+    from weld_sim.errors import SimError
+    if not path.is_file():
+        raise StackError(f'--scenario {path}: no such file')
+    try:
+        scenario = load_scenario(path)
+    except SimError as exc:
+        raise StackError(f'--scenario {exc}') from None
+    plate = scenario.seam_at(0.0)
+    apart = max(camera_disagreement_px(scenario.camera, camera),
+                float(np.max(np.linalg.norm(scenario.camera.project(plate)
+                                            - camera.project(plate), axis=-1))))
+    if not apart <= SCENARIO_CAMERA_TOLERANCE_PX:
+        raise StackError(f'--scenario {path}: it renders through camera '
+                         f"{scenario.camera_file or 'weld_perception default'}, which is "
+                         f'{apart:.2f} px from the camera seam_detector uses (tolerance '
+                         f'{SCENARIO_CAMERA_TOLERANCE_PX} px): give seam_detector the same '
+                         'calibration_file in --params')
 
 
 DISCOVERY_WAIT_S = 3.0   # [s] how long the graph is watched for nodes of another stack
