@@ -32,6 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from weld_sim import scene_renderer as sr
+from weld_perception import boundary_search
 from weld_perception.camera_model import load_camera_model
 from weld_perception.paper_pipeline import PaperPipeline
 from weld_perception.seam_detector import SeamDetector, work_image
@@ -41,6 +42,9 @@ from weld_perception.seam_result import rescaled
 from weld_perception.seam_stream import SeamStream
 
 HARD_SEED = 12      # weld_sim.hard_scenes.HARD_SET_SEED (the set's default seed)
+BOUNDARY_L2 = 3.0   # L2 penalty of the boundary model's fit (few right candidates to fit on)
+MAP_COMMENT = ('written by tools/env.sh python bench/perception.py --fit-confidence (or '
+               '--fit-boundary: the boundary model only); refit after a detector change')
 CONFIDENCE_MAP = pathlib.Path(__file__).resolve().parent.parent / 'ros2_ws' / 'src' \
     / 'weld_perception' / 'config' / 'confidence_map.yaml'
 
@@ -177,7 +181,7 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
         ours, wall, _ = timed(lambda: detector.detect(frame.image), 1)
         base = paper.detect(frame.image)
         rows.append(dict(index=spec.index, kind=spec.kind, has_seam=frame.has_seam,
-                         found=ours.found,
+                         found=ours.found, boundary=ours.detector == boundary_search.NAME,
                          confidence=float(ours.confidence) if ours.found else 0.0,
                          ok=detection_correct(ours, truth, size), ms=wall * 1e3,
                          paper_found=base.found, paper_ok=detection_correct(base, truth, size),
@@ -207,6 +211,12 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
         'confidence_precision_at_0_5': precision_at(conf, right, 0.5),
         'hard_found_wrong': int(sum(r['found'] and not r['ok'] for r in seams)),
         'hard_correct_by_kind': by_kind,
+        'hard_found_wrong_by_kind': {kind: int(sum(r['found'] and not r['ok'] for r in rows
+                                                   if r['kind'] == kind))
+                                     for kind in hs.KINDS if any(r['kind'] == kind
+                                                                 for r in rows)},
+        'hard_boundary_found': int(sum(r['found'] and r['boundary'] for r in rows)),
+        'hard_boundary_right': int(sum(r['ok'] and r['boundary'] for r in rows)),
         'hard_reliability': [{k: b[k] for k in ('lo', 'hi', 'count', 'fraction_correct')}
                              for b in table],
         'hard_ms_median': round(statistics.median(r['ms'] for r in rows), 2) if rows else None,
@@ -224,6 +234,48 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
     return out, lines
 
 
+def fit_boundary(n_seams: int, n_negatives: int, cache: str, evidence,
+                 l2: float = BOUNDARY_L2):
+    """Fit the boundary search's evidence model on the hard set's training half (even
+    indices) only: on each image where the gap and line searches give no seam the evidence
+    model accepts (where the detector runs the boundary search), every boundary candidate with
+    its evidence, right or not; logistic fit of right on confidence.BOUNDARY_MODEL_FEATURES."""
+    from weld_sim import hard_scenes as hs
+    from weld_sim import hard_set_files as hf
+    from weld_perception.confidence import BOUNDARY_MODEL_FEATURES, fit_evidence_model
+    from weld_perception.seam_detector import DetectorConfig
+    detector = SeamDetector(DetectorConfig(boundary_search=False), evidence=evidence)
+    train, _ = hs.training_half(hs.hard_set(n_seams, n_negatives))
+    samples, right, images = [], [], 0
+    for spec in tqdm(train, desc='fit boundary (training half)', unit='image'):
+        frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
+        work, factor = work_image(frame.image, detector.config.work_max_side)
+        if detector._search(work).found:
+            continue
+        images += 1
+        size = (frame.image.shape[1], frame.image.shape[0])
+        truth = frame.line_px if frame.has_seam else None
+        for result, ev in detector.boundary_candidates(work):
+            samples.append(ev)
+            right.append(detection_correct(rescaled(result, factor), truth, size))
+    what = (f'hard set seed {HARD_SEED}, training half (even indices) of '
+            f'{n_seams + n_negatives} images: {len(right)} boundary candidates on the '
+            f'{images} images the boundary search runs on, {sum(right)} right (l2 {l2})')
+    return fit_evidence_model(samples, right, what, l2=l2, features=BOUNDARY_MODEL_FEATURES)
+
+
+def refit_boundary(n_seams: int, n_negatives: int, cache: str, path: pathlib.Path,
+                   l2: float = BOUNDARY_L2):
+    """Refit only the boundary model; the evidence model and the map in path are kept."""
+    from weld_perception.confidence import (load_confidence_map, load_evidence_model,
+                                            save_confidence_map)
+    evidence = load_evidence_model(path)
+    boundary = fit_boundary(n_seams, n_negatives, cache, evidence, l2)
+    save_confidence_map(load_confidence_map(path), path, comment=MAP_COMMENT,
+                        evidence=evidence, boundary=boundary)
+    return evidence, boundary
+
+
 def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Path,
                    l2: float = 1.0):
     """Fit the evidence model (weld_perception.confidence) on the hard set's training half
@@ -235,7 +287,8 @@ def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Pat
     from weld_perception.confidence import (fit_evidence_model, fit_isotonic,
                                             save_confidence_map, seam_evidence)
     from weld_perception.seam_detector import DetectorConfig
-    raw_detector = SeamDetector(DetectorConfig(evidence_model=False))
+    # the main model is fitted on the gap and line searches' answers as before
+    raw_detector = SeamDetector(DetectorConfig(evidence_model=False, boundary_search=False))
     train, _ = hs.training_half(hs.hard_set(n_seams, n_negatives))
     evidence, right = [], []
     for spec in tqdm(train, desc='fit (training half)', unit='image'):
@@ -253,9 +306,9 @@ def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Pat
     model = fit_evidence_model(evidence, right, what, l2=l2)
     p = [model.probability(e) for e in evidence]
     cmap = fit_isotonic(p, right, what + ' (isotonic map of the evidence model\'s P)')
-    save_confidence_map(cmap, path, comment='written by tools/env.sh python bench/perception.py '
-                        '--fit-confidence (refit after a detector change)', evidence=model)
-    return model
+    boundary = fit_boundary(n_seams, n_negatives, cache, model)
+    save_confidence_map(cmap, path, comment=MAP_COMMENT, evidence=model, boundary=boundary)
+    return model, boundary
 
 
 def confidence_map_scores(found: list[dict], n_images: int) -> dict:
@@ -312,12 +365,17 @@ def main() -> None:
                         help='fit the evidence model and the confidence map on the hard set\'s '
                              'training half (even indices) and write them to '
                              'weld_perception/config/confidence_map.yaml, then score with it')
+    parser.add_argument('--fit-boundary', action='store_true',
+                        help='fit only the boundary search\'s evidence model (training half), '
+                             'keep the rest of confidence_map.yaml, then score with it')
     args = parser.parse_args()
     cv2.setNumThreads(1)
     camera = load_camera_model()
-    if args.fit_confidence:
-        detector = SeamDetector(evidence=fit_confidence(args.hard_seams, args.hard_negatives,
-                                                        args.hard_cache, CONFIDENCE_MAP))
+    if args.fit_confidence or args.fit_boundary:
+        fit = fit_confidence if args.fit_confidence else refit_boundary
+        evidence, boundary = fit(args.hard_seams, args.hard_negatives, args.hard_cache,
+                                 CONFIDENCE_MAP)
+        detector = SeamDetector(evidence=evidence, boundary_evidence=boundary)
     else:
         detector = SeamDetector()
     paper = PaperPipeline()
@@ -416,8 +474,8 @@ def main() -> None:
         if scored else None,
         'paper_detection_rate': round(len(paper_scored) / len(positives), 4)
         if positives else None,
-        'paper_rms_mm': round(float(np.sqrt(np.mean([r['paper_rms_mm'] ** 2
-                                                      for r in paper_scored]))), 3)
+        'paper_rms_mm': round(float(np.sqrt(np.mean(
+            [r['paper_rms_mm'] ** 2 for r in paper_scored]))), 3)
         if paper_scored else None,
         'paper_false_seams': sum(r['paper_found'] for r in negatives),
         **(bag_scores(pathlib.Path(args.bags), camera, detector)

@@ -1,4 +1,4 @@
-# written by tools/env.sh python bench/perception.py --fit-confidence (refit after a detector change)
+# written by tools/env.sh python bench/perception.py --fit-confidence (or --fit-boundary: the boundary model only); refit after a detector change
 raw:
 - 0.084833
 - 0.310108
@@ -65,3 +65,51 @@ evidence:
   bias: 0.195234
   fitted_on: 'hard set seed 12, training half (even indices) of 240 images: 62 found
     answers, 34 right'
+boundary_evidence:
+  features:
+  - raw
+  - b_rms
+  - b_frac
+  - b_parallel
+  - length
+  - blob_max
+  - blob_asym
+  - d_near
+  - d_far
+  - b_step
+  mean:
+  - 0.37322
+  - 0.329527
+  - 0.80551
+  - 0.550239
+  - 0.531619
+  - 0.060242
+  - 0.747964
+  - 0.371236
+  - 0.383963
+  - 0.41766
+  scale:
+  - 0.382899
+  - 0.172979
+  - 0.138373
+  - 0.625313
+  - 0.219632
+  - 0.047933
+  - 0.605223
+  - 0.303104
+  - 0.306774
+  - 0.274745
+  weights:
+  - 0.174072
+  - -0.543658
+  - -0.149854
+  - 0.372435
+  - 0.437585
+  - -0.359465
+  - -0.294338
+  - -0.161722
+  - 0.302822
+  - 0.11701
+  bias: -2.852311
+  fitted_on: 'hard set seed 12, training half (even indices) of 240 images: 209 boundary
+    candidates on the 67 images the boundary search runs on, 21 right (l2 3.0)'

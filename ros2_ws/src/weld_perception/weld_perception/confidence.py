@@ -44,6 +44,7 @@ from weld_perception.camera_model import config_dir
 from weld_perception.errors import PerceptionError
 
 MAP_FILE = 'confidence_map.yaml'
+BOUNDARY_KEY = 'boundary_evidence'     # the boundary search's evidence model in that file
 
 
 class ConfidenceMapError(PerceptionError):
@@ -122,13 +123,16 @@ def fit_isotonic(raw: np.ndarray, right: np.ndarray, fitted_on: str = '',
 
 
 def save_confidence_map(cmap: ConfidenceMap, path: str | pathlib.Path, comment: str = '',
-                        evidence: 'EvidenceModel | None' = None) -> pathlib.Path:
-    """Write a map (and an evidence model) as YAML (what the two loaders read)."""
+                        evidence: 'EvidenceModel | None' = None,
+                        boundary: 'EvidenceModel | None' = None) -> pathlib.Path:
+    """Write a map (and the evidence models) as YAML (what the loaders read)."""
     path = pathlib.Path(path)
     header = ''.join(f'# {line}\n' for line in comment.splitlines())
     data = cmap.to_dict()
     if evidence is not None:
         data['evidence'] = evidence.to_dict()
+    if boundary is not None:
+        data[BOUNDARY_KEY] = boundary.to_dict()
     path.write_text(header + yaml.safe_dump(data, sort_keys=False))
     return path
 
@@ -159,6 +163,15 @@ def load_confidence_map(path: str | pathlib.Path | None = None) -> ConfidenceMap
 
 EVIDENCE_FEATURES = ('d_near', 'd_far', 'tex_ratio', 'outside', 'ends_inside', 'length', 'raw',
                      'line_model', 'blob_max', 'blob_asym', 'width')
+# a boundary's own measures (boundary_search.boundary_features), for the boundary model
+BOUNDARY_FEATURES = ('b_step', 'b_tex_step', 'b_sharp', 'b_frac', 'b_rms', 'b_texture',
+                     'b_parallel', 'b_dip', 'b_dip_rel')
+# what the boundary model weighs: the evidence beside the line and the boundary's own (the
+# subset that, fitted on the training half at l2 3, gave the most right answers there at
+# min_boundary_evidence 0.5 with no false seam; the crease, texture step and sharpness did not
+# tell joints from plate edges on that half)
+BOUNDARY_MODEL_FEATURES = ('raw', 'b_rms', 'b_frac', 'b_parallel', 'length', 'blob_max',
+                           'blob_asym', 'd_near', 'd_far', 'b_step')
 _WORK_SIZE = 640            # [px] long side of the grey image the evidence is measured on
 _BANDS = (0.015, 0.03, 0.06)  # [1 of the short side] offsets of the side bands
 _BLOB_SIGMAS = (1.5, 3.0, 5.0)  # [px at half the work size] scales of the dark-blob response
@@ -261,10 +274,11 @@ class EvidenceModel:
         if n < 1 or any(s != n for s in sizes):
             raise ConfidenceMapError(f'evidence model: {n} features but mean, scale, weights '
                                      f'of {sizes} (need the same number, >= 1)')
-        unknown = sorted(set(self.features) - set(EVIDENCE_FEATURES))
+        known = EVIDENCE_FEATURES + BOUNDARY_FEATURES
+        unknown = sorted(set(self.features) - set(known))
         if unknown:
             raise ConfidenceMapError(f'evidence model: unknown features {unknown} (known: '
-                                     f'{list(EVIDENCE_FEATURES)})')
+                                     f'{list(known)})')
         values = (*self.mean, *self.scale, *self.weights, self.bias)
         if not all(math.isfinite(v) for v in values) or min(self.scale) <= 0:
             raise ConfidenceMapError(f'evidence model: mean {list(self.mean)}, scale '
@@ -316,8 +330,10 @@ def fit_evidence_model(evidence: list[dict[str, float]], right, fitted_on: str =
                          float(w[-1]), fitted_on)
 
 
-def load_evidence_model(path: str | pathlib.Path | None = None) -> EvidenceModel | None:
-    """The evidence model of a confidence map file (``evidence:``), None when it has none."""
+def load_evidence_model(path: str | pathlib.Path | None = None,
+                        key: str = 'evidence') -> EvidenceModel | None:
+    """An evidence model of a confidence map file (``evidence:``, or the boundary search's
+    ``boundary_evidence:``), None when it has none."""
     path = pathlib.Path(path) if path is not None else config_dir() / MAP_FILE
     try:
         data = yaml.safe_load(path.read_text())
@@ -325,7 +341,7 @@ def load_evidence_model(path: str | pathlib.Path | None = None) -> EvidenceModel
         raise ConfidenceMapError(f'cannot read {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
         raise ConfidenceMapError(f'{path} is not valid YAML: {exc}') from None
-    ev = data.get('evidence') if isinstance(data, dict) else None
+    ev = data.get(key) if isinstance(data, dict) else None
     if ev is None:
         return None
     try:
@@ -335,5 +351,5 @@ def load_evidence_model(path: str | pathlib.Path | None = None) -> EvidenceModel
                              tuple(float(v) for v in ev['weights']), float(ev['bias']),
                              str(ev.get('fitted_on', '')))
     except (KeyError, TypeError, ValueError) as exc:
-        raise ConfidenceMapError(f'{path}: evidence needs features, mean, scale, weights (lists) '
+        raise ConfidenceMapError(f'{path}: {key} needs features, mean, scale, weights (lists) '
                                  f'and bias ({type(exc).__name__}: {exc})') from None

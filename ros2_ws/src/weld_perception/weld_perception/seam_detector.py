@@ -13,6 +13,13 @@ Pure module (OpenCV and numpy, no rclpy); the node, the CLI and the benchmark ca
   touching plates, fillet joints seen in perspective, clutter): multi-scale valley evidence on
   the log image, a Hough transform over oriented evidence, and verification by profiles along
   each candidate line. Used when the gap search confirms nothing.
+- ``boundary_search``: touching plates and fillet corners, where the joint is no dark line but
+  a straight sharp step of brightness between two surfaces. Used when neither search above
+  gives a seam the evidence model accepts; of its candidates the one with the highest P(right)
+  under its own evidence model (the table's holes beside it, the likeness of the sides, where
+  its ends lie, the step's size and straightness) is reported, when that is at least
+  ``min_boundary_evidence`` and no other reaches it (a plate's outer edge against the table
+  is a boundary too).
 - ``SeamDetector.track``: for a still scene, re-measures a known seam along itself only (no
   search), falling back to ``detect`` when the seam is no longer confirmed.
 
@@ -28,8 +35,9 @@ import cv2
 import numpy as np
 from weld_geometry import polyline
 
-from weld_perception import gap_search, line_search
-from weld_perception.confidence import EvidenceModel, load_evidence_model, seam_evidence
+from weld_perception import boundary_search, gap_search, line_search
+from weld_perception.confidence import (BOUNDARY_KEY, EvidenceModel, load_evidence_model,
+                                        seam_evidence)
 from weld_perception.seam_profiles import (ProfileMeasure, extend_joint, fit_line, joint_type_of,
                                            longest_run, reject_outliers, stations_along)
 from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
@@ -69,6 +77,12 @@ class DetectorConfig:
     # set's training half): its P(right) becomes the confidence
     evidence_model: bool = True       # apply the model of config/confidence_map.yaml at all
     min_evidence: float = 0.2         # [0..1] a seam with a lower P(right) is not reported
+    # the boundary search (boundary_search: touching plates, fillet corners), when neither the
+    # gap nor the line search gives a seam the evidence model accepts
+    boundary_search: bool = True      # try it at all (needs the evidence model's boundary part)
+    boundary_min_step: float = 0.06   # [log] step of the grey level across it (0.06 = 6 %)
+    min_boundary_evidence: float = 0.5  # [0..1] a boundary with a lower P(right) is not reported,
+    # nor one when a second distinct boundary reaches it too (which is the joint is not known)
 
 
 class SeamDetector:
@@ -77,15 +91,24 @@ class SeamDetector:
     name = 'seam_detector'
 
     def __init__(self, config: DetectorConfig | None = None,
-                 evidence: EvidenceModel | None = None):
+                 evidence: EvidenceModel | None = None,
+                 boundary_evidence: EvidenceModel | None = None):
         """:param evidence: the model of P(right); default: config/confidence_map.yaml's
             (none when ``config.evidence_model`` is False: the raw confidence is reported)
+        :param boundary_evidence: the model of P(right) of a boundary (boundary_search);
+            default: the file's ``boundary_evidence``. Without one (or with
+            ``config.boundary_search`` or ``config.evidence_model`` False) no boundary search:
+            a boundary is reported only with evidence that it is a joint.
         :raises confidence.ConfidenceMapError: when that file cannot be read
         """
         self.config = config or DetectorConfig()
         if evidence is None and self.config.evidence_model:
             evidence = load_evidence_model()
         self.evidence = evidence if self.config.evidence_model else None
+        use_boundary = self.config.evidence_model and self.config.boundary_search
+        if boundary_evidence is None and use_boundary:
+            boundary_evidence = load_evidence_model(key=BOUNDARY_KEY)
+        self.boundary_evidence = boundary_evidence if use_boundary else None
 
     def detect(self, image: np.ndarray) -> SeamResult:
         """Find the seam in one image (mono8 (H, W) or bgr8 (H, W, 3), any size).
@@ -103,8 +126,57 @@ class SeamDetector:
         if min(h, w) < 32:
             return no_seam(f'image {w}x{h} is too small (at least 32 px a side)', self.name)
         work, factor = work_image(image, self.config.work_max_side)
-        result = self._verified(work, self._detect_native(work))
-        return rescaled(result, factor)
+        return rescaled(self._search(work), factor)
+
+    def _search(self, image: np.ndarray) -> SeamResult:
+        """The gap and line searches, verified; the boundary search when they give nothing."""
+        result = self._verified(image, self._detect_native(image))
+        if result.found or self.boundary_evidence is None:
+            return result
+        boundary = self._boundary(image)
+        if boundary.found:
+            return boundary
+        return no_seam(f'{result.reason}; boundary search: {boundary.reason}', self.name)
+
+    def boundary_candidates(self, image: np.ndarray) -> list[tuple[SeamResult, dict]]:
+        """The boundary search's candidates in an image of at most ``work_max_side`` px, each
+        with its evidence (confidence.seam_evidence and boundary_search.boundary_features):
+        what the boundary model weighs (and is fitted on)."""
+        return self._boundary_candidates(image)[0]
+
+    def _boundary_candidates(self, image: np.ndarray
+                             ) -> tuple[list[tuple[SeamResult, dict]], str]:
+        found, reason = boundary_search.find_boundaries(image, self.config)
+        out = []
+        for cand in found:
+            evidence = seam_evidence(image, cand.result)
+            evidence.update(cand.features)
+            out.append((cand.result, evidence))
+        return out, reason
+
+    def _boundary(self, image: np.ndarray) -> SeamResult:
+        """The boundary with the highest P(right), when that is at least
+        min_boundary_evidence and no other distinct boundary's is."""
+        cfg = self.config
+        found, reason = self._boundary_candidates(image)
+        if not found:
+            return no_seam(reason, self.name)
+        scored = sorted(((self.boundary_evidence.probability(ev), r) for r, ev in found),
+                        key=lambda s: -s[0])
+        p, best = scored[0]
+        if len(scored) > 1 and scored[1][0] >= cfg.min_boundary_evidence:
+            # only one of them can be the joint (a fillet's corner and its upright plate's top
+            # edge look alike): which one is not known, and a wrong one is welded bare plate
+            return no_seam(f'two distinct straight boundaries each look like a joint (P(right) '
+                           f'{p:.2f} and {scored[1][0]:.2f} >= min_boundary_evidence '
+                           f'{cfg.min_boundary_evidence}): which one is the joint is not known',
+                           self.name)
+        if p < cfg.min_boundary_evidence:
+            return no_seam(f'{len(found)} straight boundaries between surfaces, but the evidence '
+                           f'that one is a joint is weak: best P(right) {p:.2f} < '
+                           f'min_boundary_evidence {cfg.min_boundary_evidence} (a plate edge '
+                           'against the table or a shading boundary looks so)', self.name)
+        return dataclasses.replace(best, confidence=p)
 
     def _verified(self, image: np.ndarray, result: SeamResult) -> SeamResult:
         """The found seam with confidence = the evidence model's P(right), or no seam when
@@ -297,6 +369,12 @@ class SeamDetector:
         if not prior.found or len(prior.polyline_px) < 2 or image.ndim not in (2, 3) or \
                 image.dtype != np.uint8 or min(image.shape[:2]) < 32:
             return self.detect(image)
+        if prior.detector == boundary_search.NAME:
+            work, factor = work_image(image, self.config.work_max_side)
+            tracked = boundary_search.track_boundary(work, rescaled(prior, 1.0 / factor),
+                                                     self.config)
+            return self._kept_confidence(rescaled(tracked, factor), prior) if tracked.found \
+                else self.detect(image)
         if prior.detector == line_search.NAME:
             tracked = line_search.track_seam(image, prior, self.config)
             return self._kept_confidence(tracked, prior) if tracked.found else \
@@ -319,11 +397,11 @@ class SeamDetector:
         stations, normals = stations_along(np.asarray(prior.polyline_px, float),
                                            cfg.station_step_px)
         if len(stations) < 3:
-            return self._verified(image, self._detect_native(image))
+            return self._search(image)
         measure = ProfileMeasure(image, cfg, search=cfg.track_search_px)
         centres, gap, contrast, valid, _ = measure(stations, normals)
         if valid.mean() < cfg.min_track_frac:
-            return self._verified(image, self._detect_native(image))
+            return self._search(image)
         # keep the prior's end points: the ends of a still joint do not move
         keep = np.nonzero(valid)[0]
         pts = centres[keep]
@@ -337,7 +415,7 @@ class SeamDetector:
                               lambda poly, gap_px: prior.joint_type)
         if result.found:
             return self._kept_confidence(result, prior)
-        return self._verified(image, self._detect_native(image))
+        return self._search(image)
 
 
 def work_image(image: np.ndarray, max_side: int) -> tuple[np.ndarray, int]:
