@@ -44,7 +44,17 @@ def assert_all_stopped(output: str):
             f'process {pid} still runs after the stack exited'
 
 
-@pytest.mark.parametrize('bag', [b for b in bundled_bags() if b.stem not in NEGATIVE],
+# Welded end to end: one bag of each kind of image and joint. vertical mirrors horizontal, and
+# oblique's scene is welded end to end by the tracking tests through the live camera; both are
+# detected to ground truth in weld_perception's tests and bench (kept under the suite's 10 min).
+WELDED = ('horizontal', 'horizontal_raw', 'curved', 'noisy_flash', 'narrow_gap', 't_joint')
+
+
+def test_every_welded_bag_is_bundled():
+    assert set(WELDED) <= {b.stem for b in bundled_bags()}
+
+
+@pytest.mark.parametrize('bag', [b for b in bundled_bags() if b.stem in WELDED],
                          ids=lambda b: b.stem)
 def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path):
     record = ['--record', tmp_path / 'run.mcap'] if bag.stem == 'horizontal' else []
