@@ -107,17 +107,23 @@ class BoundarySearch:
     # ------------------------------------------------------------------ profiles
     def _sample(self, img: np.ndarray, stations: np.ndarray, d: np.ndarray, n: np.ndarray,
                 offs: np.ndarray) -> np.ndarray:
-        base = stations[:, None, :] + n[None, None, :] * offs[None, :, None]
+        """Profiles of img across the line at each station (K, M), each the mean of
+        2 _ALONG + 1 parallel lines 1 px apart."""
         along = np.arange(-_ALONG, _ALONG + 1, dtype=np.float32)
-        grid = (base[None] + along[:, None, None, None] * d[None, None, None, :]).astype(
-            np.float32).reshape(-1, len(offs), 2)
-        sampled = cv2.remap(img, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
+        st = stations.astype(np.float32)
+        offs = offs.astype(np.float32)
+        maps = [(st[None, :, None, k] + np.float32(n[k]) * offs[None, None, :]
+                 + np.float32(d[k]) * along[:, None, None]).reshape(-1, len(offs))
+                for k in (0, 1)]
+        sampled = cv2.remap(img, maps[0], maps[1], cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_REFLECT)
         return sampled.reshape(len(along), len(stations), len(offs)).mean(axis=0)
 
-    def profiles(self, p0: np.ndarray, p1: np.ndarray, step: float | None = None):
+    def profiles(self, p0: np.ndarray, p1: np.ndarray, step: float | None = None,
+                 texture: bool = True):
         """Step measurement at stations every step along p0 -> p1 (work px).
 
+        :param texture: measure the texture step too (else it is returned as zeros)
         :return: stations (K, 2), edge points (K, 2), level step (K,) [log] (the side at +n
             less the side at -n), texture step (K,) [log], sharpness (K,) [1], inside (K,)
             (both side bands inside the image)
@@ -161,8 +167,11 @@ class BoundarySearch:
         close_step = band_mean(prof, close_r) - band_mean(prof, close_l)
         sharp = np.clip(close_step / np.where(np.abs(level_step) > 1e-6, level_step, 1e-6),
                         -1.0, 2.0)
-        tex = self._sample(self.texture, stations, d, n, offs)
-        tex_step = band_mean(tex, band_r) - band_mean(tex, band_l)
+        if texture:
+            tex = self._sample(self.texture, stations, d, n, offs)
+            tex_step = band_mean(tex, band_r) - band_mean(tex, band_l)
+        else:
+            tex_step = np.zeros(len(stations))
         # a crease at the edge: the lowest level within near of it below the darker side
         # (a concave corner is shaded, two touching plates leave a dark line; a plate's
         # outer edge against the table is a clean step)
@@ -232,7 +241,8 @@ class BoundarySearch:
         seg = clip_to_image(point, direction, self.w, self.h, 2.0)
         if seg is None:
             return 0.0
-        _, _, lstep, tstep, sharp, inside = self.profiles(seg[0], seg[1], 2.0 * self.step)
+        _, _, lstep, tstep, sharp, inside = self.profiles(seg[0], seg[1], 2.0 * self.step,
+                                                          texture=False)
         usable = inside & (np.abs(lstep) > 1e-6)
         if usable.sum() < 3:
             return 0.0
