@@ -278,6 +278,9 @@ class BoundarySearch:
         proposals.sort(key=lambda p: -p[0])
         out = []
         for _, point, direction, channel in proposals[:_VERIFIED]:
+            # a line both channels proposed converges to the same boundary: verified once
+            if any(_on_line(c, point, direction) for c in out):
+                continue
             cand = self.verify(point, direction, channel)
             if cand is not None:
                 out.append(cand)
@@ -301,6 +304,16 @@ def _robust_line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                                      0.01).ravel()
         d, p = np.array([vx, vy], float), np.array([x0, y0], float)
     return p, d
+
+
+def _on_line(cand: Boundary, point: np.ndarray, direction: np.ndarray) -> bool:
+    """The boundary lies along the line (point, unit direction): within 3 deg, and its middle
+    within 3 px of it."""
+    d = (cand.p1 - cand.p0) / max(cand.length, 1e-9)
+    if abs(d @ direction) < math.cos(math.radians(3.0)):
+        return False
+    mid = 0.5 * (cand.p0 + cand.p1)
+    return abs((mid - point) @ np.array([-direction[1], direction[0]])) <= 3.0
 
 
 def _same_line(a: Boundary, b: Boundary) -> bool:
