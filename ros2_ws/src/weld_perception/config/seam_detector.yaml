@@ -14,6 +14,9 @@ seam_detector:
     coarse_contrast: 0.3        # [1] coarse line-strength threshold
     station_step_px: 8.0        # [px] profile spacing along the seam
     coarse_size: 640            # [px] long side of the coarse search image
+    min_evidence: 0.2           # [1] a seam with a lower P(right) is not reported
+    boundary_search: true       # touching plates and fillet corners when nothing else is found
+    min_boundary_evidence: 0.5  # [1] a boundary with a lower P(right) is not reported
     redetect_period: 300        # [frames] full search at least this often while tracking
     temporal_window: 9          # [frames] detections combined by the temporal filter
     outlier_px: 4.0             # [px] mean distance that makes a detection an outlier

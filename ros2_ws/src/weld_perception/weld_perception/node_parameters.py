@@ -23,7 +23,8 @@ _FILTER = {name: p.default for name, p in
 
 #: seam_detector parameters that are DetectorConfig fields of the same name.
 DETECTOR_FIELDS = ('polarity', 'max_gap_px', 'min_length_frac', 'min_contrast',
-                   'coarse_contrast', 'station_step_px', 'coarse_size')
+                   'coarse_contrast', 'station_step_px', 'coarse_size', 'min_evidence',
+                   'boundary_search', 'min_boundary_evidence')
 
 #: seam_detector parameter -> TrackerConfig field (seam tracking during the weld); the
 #: tracker's polarity and max_gap_px are the detector's parameters of those names.
@@ -79,6 +80,17 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
            'spacing of the full-resolution profiles along the seam'),
     integer('coarse_size', _DETECTOR['coarse_size'], 'px', 64, 4096,
             'long side of the coarse search image'),
+    double('min_evidence', _DETECTOR['min_evidence'], '1', 0.0, 1.0,
+           "a seam whose P(right) (the evidence model of config/confidence_map.yaml: the "
+           "sides alike, not along the image border, no table holes on one side...) is lower "
+           'is not reported; it is also the confidence published'),
+    boolean('boundary_search', _DETECTOR['boundary_search'],
+            'when the gap and line searches find nothing: look for touching plates and fillet '
+            'corners (a straight sharp step between two surfaces; about 90 ms more per '
+            '1280x1024 frame without a seam)'),
+    double('min_boundary_evidence', _DETECTOR['min_boundary_evidence'], '1', 0.0, 1.0,
+           "a boundary whose P(right) is lower is not reported, nor one when a second "
+           'distinct boundary reaches it'),
     integer('redetect_period', 300, 'frames', 1, 100000,
             'frames between full searches while a known seam is tracked (tracking '
             're-measures only along it); 1 = always search'),
