@@ -44,10 +44,11 @@ def assert_all_stopped(output: str):
             f'process {pid} still runs after the stack exited'
 
 
-# Welded end to end: one bag of each kind of image and joint. vertical mirrors horizontal, and
-# oblique's scene is welded end to end by the tracking tests through the live camera; both are
-# detected to ground truth in weld_perception's tests and bench (kept under the suite's 10 min).
-WELDED = ('horizontal', 'horizontal_raw', 'curved', 'noisy_flash', 'narrow_gap', 't_joint')
+# Welded end to end: one bag of each kind of joint and image. vertical mirrors horizontal;
+# oblique's scene, on raw images (horizontal_raw's path), is welded end to end by the tracking
+# test through the live camera; all three are detected to ground truth in weld_perception's
+# tests and bench (this keeps the suite under its 10 minutes).
+WELDED = ('horizontal', 'curved', 'noisy_flash', 'narrow_gap', 't_joint')
 
 
 def test_every_welded_bag_is_bundled():
@@ -81,7 +82,7 @@ def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path):
 
 @pytest.mark.parametrize('bag', [BAGS / f'{n}.mcap' for n in NEGATIVE], ids=lambda b: b.stem)
 def test_no_seam_no_weld(bag, tmp_path):
-    result = run_stack('--bag', bag, '--report', tmp_path, '--timeout', '12')
+    result = run_stack('--bag', bag, '--report', tmp_path, '--timeout', '8')
     assert result.returncode == 4, result.stdout[-3000:] + result.stderr[-3000:]
     assert 'seam not found' in result.stdout
     assert 'starting the weld' not in result.stdout

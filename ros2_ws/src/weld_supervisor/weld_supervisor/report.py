@@ -113,7 +113,7 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
     moving = None
     if ground_truths:            # every ground truth heard, each sample against its moment's
         moving = analyse_moving(ground_truths, arm.contact_tip_to_work, js_t, tool, tfs,
-                                planned_t, planned_tool, planned_weld)
+                                planned_t, planned_tool, planned_weld, weld)
         error, along = moving['error'][weld], moving['along'][weld]
         seam_stamps = np.array(sorted(g[0] for g in ground_truths), dtype=np.int64)
         at_detection = ground_truth_index(seam_stamps, np.array([stamp_ns(

@@ -60,7 +60,8 @@ def _percentile_ms(values: list[float], q: float) -> float | None:
 
 def analyse_moving(ground_truths: list[tuple[int, list]], ctwd: float, js_t: np.ndarray,
                    tool: np.ndarray, tfs: np.ndarray, planned_t: np.ndarray,
-                   planned_tool: np.ndarray, planned_weld: np.ndarray) -> dict:
+                   planned_tool: np.ndarray, planned_weld: np.ndarray,
+                   weld: np.ndarray) -> dict:
     """Errors of the executed and of the first-plan tool positions against the ground truth
     of the moment.
 
@@ -69,6 +70,7 @@ def analyse_moving(ground_truths: list[tuple[int, list]], ctwd: float, js_t: np.
     :param js_t: (K,) [ns] wall time of each executed sample; tool: (K, 3) [m] its FK
     :param tfs: (K,) [s] plan time of each sample; planned_t (P,) [s], planned_tool (P, 3) [m]
     :param planned_weld: (P,) mask of the plan's weld segment
+    :param weld: (K,) mask of the samples inside it (how far the seam moved is taken there)
     :return: arrays (error, along, plan_error, gt_lateral, executed_lateral, index, references)
     """
     order = np.argsort([g[0] for g in ground_truths], kind='stable')
@@ -85,12 +87,12 @@ def analyse_moving(ground_truths: list[tuple[int, list]], ctwd: float, js_t: np.
     for i in np.unique(index):
         rows = index == i
         gt_points[rows] = project_to_polyline(tool[rows], references[i]).foot
+    gt_lateral = signed_lateral(gt_points, plan_path)
     return {
-        'error': error, 'along': along, 'plan_error': plan_error,
-        'gt_lateral': signed_lateral(gt_points, plan_path),
+        'error': error, 'along': along, 'plan_error': plan_error, 'gt_lateral': gt_lateral,
         'executed_lateral': signed_lateral(tool, plan_path),
-        'moved_mm': round(float(np.max(np.abs(signed_lateral(gt_points, plan_path)))) * 1e3,
-                          4),
+        'moved_mm': (round(float(np.max(np.abs(gt_lateral[weld]))) * 1e3, 4)
+                     if weld.any() else 0.0),
         'ground_truths': len(references),
     }
 
