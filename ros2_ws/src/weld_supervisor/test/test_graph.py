@@ -60,6 +60,22 @@ def test_a_scenario_runs_the_live_camera_and_tracking_reaches_the_detector_and_d
     assert 'tracking' not in untracked['weld_driver']     # off: the nodes' own default
 
 
+def test_camera_publishers_get_the_large_frame_profile_unless_the_user_has_one(
+        tmp_path, monkeypatch):
+    monkeypatch.delenv('FASTRTPS_DEFAULT_PROFILES_FILE', raising=False)
+    monkeypatch.delenv('FASTDDS_DEFAULT_PROFILES_FILE', raising=False)
+    graph = build_graph(StackOptions(scenario=tmp_path / 'still.yaml'), tmp_path)
+    env = {spec.name: spec.env for spec, _ in graph}
+    profile = pathlib.Path(env['camera_sim']['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    assert profile.is_file() and '<segment_size>8388608' in profile.read_text()
+    assert env['seam_detector'] == {} and env['weld_driver'] == {}
+    from weld_supervisor.graph import camera_publisher_env
+    assert camera_publisher_env(str(tmp_path / 'no_such_shm')) == {}   # no room: default way
+    monkeypatch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', str(tmp_path / 'mine.xml'))
+    graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap'), tmp_path)
+    assert {spec.name: spec.env for spec, _ in graph}['bag_player'] == {}
+
+
 def test_travel_speed_and_record_reach_their_nodes(tmp_path):
     graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap', travel_speed=0.02,
                                      record=tmp_path / 'out.mcap'), tmp_path)

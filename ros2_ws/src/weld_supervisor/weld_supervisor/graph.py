@@ -3,6 +3,7 @@ the camera source last), with which arguments and parameter overrides."""
 
 from __future__ import annotations
 
+import os
 import pathlib
 
 from weld_supervisor.errors import StackError
@@ -20,6 +21,29 @@ RUN_NODES = ('seam_detector', 'anfis_ik', 'trajectory_planner', 'weld_driver')
 NICE_BACKGROUND = 5
 BACKGROUND_NODES = ('trajectory_planner', 'anfis_ik', 'seam_detector', 'camera_sim',
                     'camera_node', 'bag_player', 'bag_recorder')
+# The processes that publish raw camera frames (1.3 MB at 1280x1024) get a Fast DDS profile
+# with a shared-memory segment large enough for a frame (config/fastdds_camera_publisher.xml
+# says why), unless the user chose a profile of their own.
+CAMERA_PUBLISHERS = ('camera_sim', 'camera_node', 'bag_player')
+FASTDDS_PROFILE_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+SHM_FREE_NEEDED = 256 * 2**20   # [bytes] free in /dev/shm for the 8 MB segment to be asked for
+
+
+def camera_publisher_env(shm: str = '/dev/shm') -> dict[str, str]:
+    """The environment added to a camera publisher: the large-frame Fast DDS profile, or
+    nothing when the user's environment names a profile (theirs is kept) or /dev/shm is small
+    (a container's 64 MB default: then the frames go the default way)."""
+    if os.environ.get(FASTDDS_PROFILE_ENV) or os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE'):
+        return {}
+    try:
+        free = os.statvfs(shm)
+        if free.f_bavail * free.f_frsize < SHM_FREE_NEEDED:
+            return {}
+    except OSError:
+        return {}
+    from ament_index_python.packages import get_package_share_directory
+    share = pathlib.Path(get_package_share_directory('weld_supervisor'))
+    return {FASTDDS_PROFILE_ENV: str(share / 'config' / 'fastdds_camera_publisher.xml')}
 
 
 def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
@@ -75,6 +99,8 @@ def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
     for spec, _ in graph:
         if spec.name in BACKGROUND_NODES:
             spec.nice = NICE_BACKGROUND
+        if spec.name in CAMERA_PUBLISHERS:
+            spec.env.update(camera_publisher_env())
     if options.run_id:
         for spec, overrides in graph:
             if spec.name in RUN_NODES:

@@ -28,6 +28,7 @@ class NodeSpec:
     ros_node: str = ''        # node name in the ROS graph, when it is a ROS node ('' = none)
     params: bool = True       # takes --ros-args --params-file <package config>
     nice: int = 0             # niceness added at start (> 0: yields the cores to the others)
+    env: dict = dataclasses.field(default_factory=dict)   # variables added to its environment
 
     def link(self) -> pathlib.Path | None:
         """The device link a simulator makes (its --link argument), or None."""
@@ -96,6 +97,7 @@ class NodeProcess:
         self.log_path = log_dir / f'{spec.name}.log'
         self._log = open(self.log_path, 'wb')
         wrapped, env = ending_with_this_process(cmd)
+        env.update(spec.env)
         # A session of its own: Ctrl-C reaches only the entry script, which stops the children
         # in a safe order (driver first, so the arc goes off before anything else stops). A
         # killed entry script cannot do that: then the kernel's SIGTERM ends every child.
