@@ -2,7 +2,7 @@
 
 - The whole run gets its own ROS_DOMAIN_ID (claimed with a lock file, so concurrent runs on one
   machine never share one) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; every process a test
-  starts inherits them.
+  starts inherits them (and WELD_STACK_DOMAIN_CHECK_S=0.5: no other stack can be there).
 - ``ros_context``: an rclpy Context private to one test, with a node in it.
 - ``spawn``: start a node or script as a separate process; stopped (SIGINT, then SIGKILL) after
   the test, its output shown when the test fails.
@@ -30,6 +30,9 @@ def pytest_configure(config):
     os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_STATIC_PEERS', None)
+    # The domain is this run's alone, so the entry script's watch for another stack's nodes
+    # (3 s per run) is cut to 0.5 s; the test of a second stack restores it for that stack.
+    os.environ['WELD_STACK_DOMAIN_CHECK_S'] = '0.5'
 
 
 def pytest_report_header(config):

@@ -88,7 +88,8 @@ def test_one_weld_one_owner_and_a_killed_entry_script_takes_every_child_with_it(
         second = subprocess.Popen([sys.executable, str(ROOT / 'weld_stack.py'), '--bag',
                                    str(SHORT_BAG), '--report', str(tmp_path / 'b'),
                                    '--timeout', '20'], cwd=ROOT, text=True,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  env=dict(os.environ, WELD_STACK_DOMAIN_CHECK_S='3.0'))
         ros_context.spin_until(lambda: second.poll() is not None, timeout=60.0)
         out, err = second.communicate(timeout=30.0)
         assert second.returncode == 2, out + err

@@ -101,6 +101,19 @@ def test_a_shipped_scenario_passes_and_a_broken_or_foreign_one_is_refused_by_nam
         preflight(StackOptions(scenario=foreign))
 
 
+def test_the_domain_check_wait_is_3_s_or_the_environment_s_and_a_bad_one_is_named(
+        monkeypatch):
+    from weld_supervisor.preflight import DISCOVERY_WAIT_S, discovery_wait
+    monkeypatch.delenv('WELD_STACK_DOMAIN_CHECK_S', raising=False)
+    assert discovery_wait() == DISCOVERY_WAIT_S == 3.0
+    monkeypatch.setenv('WELD_STACK_DOMAIN_CHECK_S', '0.5')
+    assert discovery_wait() == 0.5
+    for bad in ('soon', '-1', 'nan', '100'):
+        monkeypatch.setenv('WELD_STACK_DOMAIN_CHECK_S', bad)
+        with pytest.raises(StackError, match=f"WELD_STACK_DOMAIN_CHECK_S='{bad}'"):
+            preflight(StackOptions(bag=BAG))
+
+
 def test_a_report_folder_that_cannot_be_written_is_refused_at_start(tmp_path):
     from weld_supervisor.preflight import check_output_paths
     blocker = tmp_path / 'a_file'

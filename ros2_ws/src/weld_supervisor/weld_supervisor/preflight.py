@@ -3,6 +3,7 @@ before any process runs (the run then exits 2)."""
 
 from __future__ import annotations
 
+import os
 import pathlib
 
 import numpy as np
@@ -35,6 +36,7 @@ def preflight(options: StackOptions, bundled_bags: pathlib.Path | None = None) -
             raise StackError(f'--params {options.params}: {len(problems)} setting(s) refused:'
                              + '\n  '.join(['', *problems]))
     check_output_paths(options)
+    discovery_wait()            # a bad $WELD_STACK_DOMAIN_CHECK_S is refused here, named
     from weld_anfis.ik_model import IKModel, default_model_file
     IKModel.load(default_model_file(), arm)     # refuses a model trained for another arm
     camera = _check_calibration(options)
@@ -162,6 +164,26 @@ def check_scenario(path: pathlib.Path, camera) -> None:
 
 
 DISCOVERY_WAIT_S = 3.0   # [s] how long the graph is watched for nodes of another stack
+DISCOVERY_WAIT_ENV = 'WELD_STACK_DOMAIN_CHECK_S'
+
+
+def discovery_wait() -> float:
+    """[s] how long the entry script watches the ROS graph for another stack's nodes:
+    DISCOVERY_WAIT_S, or $WELD_STACK_DOMAIN_CHECK_S (the test suite, whose every run has a
+    ROS domain of its own, shortens it; its test of a second stack keeps the default).
+
+    :raises StackError: naming the variable when it is not a number in [0, 60]
+    """
+    text = os.environ.get(DISCOVERY_WAIT_ENV, '')
+    if not text:
+        return DISCOVERY_WAIT_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = float('nan')
+    if not 0.0 <= value <= 60.0:
+        raise StackError(f'{DISCOVERY_WAIT_ENV}={text!r}: expected seconds in [0, 60]')
+    return value
 
 
 def nodes_already_running(node, names: set[str], wait: float = DISCOVERY_WAIT_S,

@@ -17,7 +17,7 @@ from weld_msgs.msg import ExecutionState, SeamPath
 
 from weld_supervisor.monitor import Monitor
 from weld_supervisor.options import StackOptions
-from weld_supervisor.preflight import nodes_already_running
+from weld_supervisor.preflight import discovery_wait, nodes_already_running
 from weld_supervisor.processes import NodeProcess, NodeSpec
 from weld_supervisor.records import EXEC_NAMES, TORCH_NAMES, Records
 
@@ -73,7 +73,7 @@ class Supervisor:
         """One weld, one owner: exit 2 when nodes this run would start already run in the
         ROS domain (another stack; its planner could feed our driver, ours its)."""
         names = {spec.ros_node for spec, _ in self.commands if spec.ros_node}
-        running = nodes_already_running(monitor, names)
+        running = nodes_already_running(monitor, names, wait=discovery_wait())
         if not running:
             return None
         domain = os.environ.get('ROS_DOMAIN_ID', '0')
