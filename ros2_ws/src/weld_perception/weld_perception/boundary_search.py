@@ -39,7 +39,7 @@ import math
 import cv2
 import numpy as np
 
-from weld_perception.line_search import clip_to_image, hough_peaks, work_gray
+from weld_perception.line_search import clip_to_image, distinct_lines, hough_peaks, work_gray
 from weld_perception.seam_profiles import longest_run
 from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
                                          no_seam, order_start_to_end, rescaled)
@@ -284,12 +284,7 @@ class BoundarySearch:
             cand = self.verify(point, direction, channel)
             if cand is not None:
                 out.append(cand)
-        out.sort(key=lambda c: -c.score)
-        distinct = []
-        for cand in out:
-            if not any(_same_line(cand, other) for other in distinct):
-                distinct.append(cand)
-        return distinct
+        return distinct_lines(out)
 
 
 def _robust_line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -314,16 +309,6 @@ def _on_line(cand: Boundary, point: np.ndarray, direction: np.ndarray) -> bool:
         return False
     mid = 0.5 * (cand.p0 + cand.p1)
     return abs((mid - point) @ np.array([-direction[1], direction[0]])) <= 3.0
-
-
-def _same_line(a: Boundary, b: Boundary) -> bool:
-    """Nearly the same line: within 3 deg, and a's middle within 3 px of b's line."""
-    da = (a.p1 - a.p0) / max(a.length, 1e-9)
-    db = (b.p1 - b.p0) / max(b.length, 1e-9)
-    if abs(da @ db) < math.cos(math.radians(3.0)):
-        return False
-    mid = 0.5 * (a.p0 + a.p1)
-    return abs((mid - b.p0) @ np.array([-db[1], db[0]])) <= 3.0
 
 
 def raw_confidence(cand: Boundary, min_len: float) -> float:

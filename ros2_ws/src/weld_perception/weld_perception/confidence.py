@@ -137,15 +137,21 @@ def save_confidence_map(cmap: ConfidenceMap, path: str | pathlib.Path, comment: 
     return path
 
 
-def load_confidence_map(path: str | pathlib.Path | None = None) -> ConfidenceMap:
-    """Read a confidence map (default: this package's config/confidence_map.yaml)."""
+def _read_map_file(path: str | pathlib.Path | None) -> tuple[pathlib.Path, object]:
+    """(path, parsed YAML) of a confidence map file (default: this package's
+    config/confidence_map.yaml); ConfidenceMapError naming it when unreadable or not YAML."""
     path = pathlib.Path(path) if path is not None else config_dir() / MAP_FILE
     try:
-        data = yaml.safe_load(path.read_text())
+        return path, yaml.safe_load(path.read_text())
     except OSError as exc:
         raise ConfidenceMapError(f'cannot read {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
         raise ConfidenceMapError(f'{path} is not valid YAML: {exc}') from None
+
+
+def load_confidence_map(path: str | pathlib.Path | None = None) -> ConfidenceMap:
+    """Read a confidence map (default: this package's config/confidence_map.yaml)."""
+    path, data = _read_map_file(path)
     if not isinstance(data, dict) or 'raw' not in data or 'probability' not in data:
         raise ConfidenceMapError(f'{path}: expected a mapping with raw: [...] and '
                                  'probability: [...]')
@@ -334,13 +340,7 @@ def load_evidence_model(path: str | pathlib.Path | None = None,
                         key: str = 'evidence') -> EvidenceModel | None:
     """An evidence model of a confidence map file (``evidence:``, or the boundary search's
     ``boundary_evidence:``), None when it has none."""
-    path = pathlib.Path(path) if path is not None else config_dir() / MAP_FILE
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfidenceMapError(f'cannot read {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise ConfidenceMapError(f'{path} is not valid YAML: {exc}') from None
+    path, data = _read_map_file(path)
     ev = data.get(key) if isinstance(data, dict) else None
     if ev is None:
         return None

@@ -364,15 +364,20 @@ class LineSearch:
             cand = self.verify(point, direction, sigma)
             if cand is not None:
                 out.append(cand)
-        out.sort(key=lambda c: -c.score)
-        distinct = []
-        for cand in out:
-            if not any(_same_line(cand, other) for other in distinct):
-                distinct.append(cand)
-        return distinct
+        return distinct_lines(out)
 
 
-def _same_line(a: _Candidate, b: _Candidate) -> bool:
+def distinct_lines(candidates: list) -> list:
+    """The candidates (anything with p0, p1 [px], length [px] and score) best score first,
+    without those that are nearly the same line as a better one (same_line)."""
+    distinct = []
+    for cand in sorted(candidates, key=lambda c: -c.score):
+        if not any(same_line(cand, other) for other in distinct):
+            distinct.append(cand)
+    return distinct
+
+
+def same_line(a, b) -> bool:
     """Nearly the same line: within 3 deg, and a's middle within 3 px of b's line."""
     da = (a.p1 - a.p0) / max(a.length, 1e-9)
     db = (b.p1 - b.p0) / max(b.length, 1e-9)

@@ -115,10 +115,9 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
         moving = analyse_moving(ground_truths, arm.contact_tip_to_work, js_t, tool, tfs,
                                 planned_t, planned_tool, planned_weld, weld)
         error, along = moving['error'][weld], moving['along'][weld]
-        seam_stamps = np.array(sorted(g[0] for g in ground_truths), dtype=np.int64)
-        at_detection = ground_truth_index(seam_stamps, np.array([stamp_ns(
+        at_detection = ground_truth_index(moving['stamps'], np.array([stamp_ns(
             weld_seam.header.stamp)]))[0]
-        truth = np.asarray(sorted(ground_truths, key=lambda g: g[0])[at_detection][1], float)
+        truth = moving['truths'][at_detection]          # the seam when it was detected
         reference = truth + [0.0, 0.0, arm.contact_tip_to_work]
         reference_name = 'ground truth'
     elif ground_truth is not None and ground_truth.found and len(ground_truth.points) >= 2:

@@ -71,11 +71,13 @@ def analyse_moving(ground_truths: list[tuple[int, list]], ctwd: float, js_t: np.
     :param tfs: (K,) [s] plan time of each sample; planned_t (P,) [s], planned_tool (P, 3) [m]
     :param planned_weld: (P,) mask of the plan's weld segment
     :param weld: (K,) mask of the samples inside it (how far the seam moved is taken there)
-    :return: arrays (error, along, plan_error, gt_lateral, executed_lateral, index, references)
+    :return: per sample error, along, plan_error, gt_lateral, executed_lateral; moved_mm; the
+        ground truths in stamp order (stamps [ns], truths (N, 3) [m])
     """
     order = np.argsort([g[0] for g in ground_truths], kind='stable')
     stamps = np.array([ground_truths[i][0] for i in order], dtype=np.int64)
-    references = [np.asarray(ground_truths[i][1], float) + [0.0, 0.0, ctwd] for i in order]
+    truths = [np.asarray(ground_truths[i][1], float) for i in order]
+    references = [truth + [0.0, 0.0, ctwd] for truth in truths]
     index = ground_truth_index(stamps, js_t.astype(np.int64))
     error, along = distance_to_moving(tool, index, references)
     first_plan = np.stack([np.interp(tfs, planned_t, planned_tool[:, k]) for k in range(3)],
@@ -93,7 +95,7 @@ def analyse_moving(ground_truths: list[tuple[int, list]], ctwd: float, js_t: np.
         'executed_lateral': signed_lateral(tool, plan_path),
         'moved_mm': (round(float(np.max(np.abs(gt_lateral[weld]))) * 1e3, 4)
                      if weld.any() else 0.0),
-        'ground_truths': len(references),
+        'stamps': stamps, 'truths': truths,       # in stamp order, plate plane
     }
 
 
