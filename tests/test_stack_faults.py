@@ -122,7 +122,8 @@ def test_one_weld_one_owner_and_a_killed_entry_script_takes_every_child_with_it(
             return (int(ik.get('other_run_ignored', 0)) > 0
                     and int(driver.get('other_run_ignored', 0)) > 0
                     and any(int(v.value) > 0 for v in planner))
-        assert ros_context.spin_until(all_counted, timeout=30.0, step=0.2), \
+        # 60 s: beside two busy loops the nicer anfis_ik and planner report late (once > 30 s)
+        assert ros_context.spin_until(all_counted, timeout=60.0, step=0.2), \
             [st for m in diagnostics[-6:] for st in m.status]
         assert diagnostic_values(diagnostics, 'weld_driver: plans')['run_id'] == run_id
         # The refused stack published no e-stop: the first one is still welding.
