@@ -17,6 +17,7 @@ seam_metrics.line_match, the rule of ../shared/real_seams/score.py. The last lin
 object.
 
   tools/env.sh python bench/perception.py [--frames 4] [--repeat 5] [--hard-seams 200]
+      [--hard-overlays /tmp/hard-overlays]   # a PNG of each wrong hard-set answer
 """
 
 from __future__ import annotations
@@ -159,8 +160,29 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
     return out
 
 
+def write_overlay(folder: pathlib.Path, name: str, image: np.ndarray, truth, result) -> None:
+    """A PNG of one hard-set answer (long side 1000 px): the true seam green, the answer red,
+    kind, confidence, detector and reason written on it."""
+    img = image.copy() if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    thick = max(2, max(img.shape[:2]) // 400)
+    if truth is not None and len(truth) == 4:
+        pts = np.round(np.asarray(truth, float).reshape(2, 2)).astype(np.int32)
+        cv2.polylines(img, [pts], False, (0, 255, 0), thick)
+    if result.found:
+        cv2.polylines(img, [np.round(result.polyline_px).astype(np.int32)], False, (0, 0, 255),
+                      thick)
+    scale = 1000.0 / max(img.shape[:2])
+    img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    text = (f'{name} found={result.found} conf={result.confidence:.2f} {result.detector}',
+            result.reason[:120])
+    for k, line in enumerate(text):
+        cv2.putText(img, line, (4, 16 + 16 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 0), 1,
+                    cv2.LINE_AA)
+    cv2.imwrite(str(folder / f'{name}.png'), img)
+
+
 def hard_scores(detector, paper, n_seams: int, n_negatives: int,
-                cache: str = '') -> tuple[dict, list[str]]:
+                cache: str = '', overlays: str = '') -> tuple[dict, list[str]]:
     """Both detectors, cold (one full search per image, as on a first frame), on the seeded
     hard set (weld_sim.hard_scenes: photo-like seams and negatives, 640x480 to 4K), scored by
     seam_metrics.detection_correct (the rule of ../shared/real_seams/score.py). Returns the
@@ -169,11 +191,15 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
     The detector's evidence model (weld_perception.confidence) was fitted on the training half
     (even indices): the *_eval_half keys (odd indices) are the held-out figures. With cache,
     rendered scenes are kept there
-    (hard_set_files.cached_render: the same bytes, keyed by the rendering code)."""
+    (hard_set_files.cached_render: the same bytes, keyed by the rendering code). With overlays,
+    a PNG of each wrong answer (a false or wrong seam, a missed one) is written there."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
     specs = hs.hard_set(n_seams, n_negatives)
     rows = []
+    folder = pathlib.Path(overlays) if overlays else None
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
     for spec in tqdm(specs, desc='hard set', unit='image'):
         frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
         size = (frame.image.shape[1], frame.image.shape[0])
@@ -186,6 +212,9 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
                          ok=detection_correct(ours, truth, size), ms=wall * 1e3,
                          paper_found=base.found, paper_ok=detection_correct(base, truth, size),
                          size=size))
+        if folder is not None and not rows[-1]['ok']:
+            write_overlay(folder, f'{spec.name}_{"wrong" if ours.found else "missed"}',
+                          frame.image, truth, ours)
     seams = [r for r in rows if r['has_seam']]
     negatives = [r for r in rows if not r['has_seam']]
     found = [r for r in rows if r['found']]
@@ -361,6 +390,9 @@ def main() -> None:
                                                     / 'out' / 'hardset-cache'),
                         help='folder that keeps the rendered hard set between runs (keyed by '
                              "the rendering code; '' renders every time)")
+    parser.add_argument('--hard-overlays', default='',
+                        help='folder for a PNG of each wrong hard-set answer (truth green, '
+                             "answer red, reason written on it; '' writes none)")
     parser.add_argument('--fit-confidence', action='store_true',
                         help='fit the evidence model and the confidence map on the hard set\'s '
                              'training half (even indices) and write them to '
@@ -424,7 +456,8 @@ def main() -> None:
               f'{r.get("end_mm", float("nan")):7.2f} {r.get("paper_max_mm", float("nan")):9.2f}'
               f'  {"flash " if r["flash"] else ""}{r["reason"]}')
     hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
-        hard_scores(detector, paper, args.hard_seams, args.hard_negatives, args.hard_cache)
+        hard_scores(detector, paper, args.hard_seams, args.hard_negatives, args.hard_cache,
+                    args.hard_overlays)
     for line in hard_lines:
         print(line)
     positives = [r for r in rows if r['has_seam']]
