@@ -18,6 +18,7 @@ object.
 
   tools/env.sh python bench/perception.py [--frames 4] [--repeat 5] [--hard-seams 200]
       [--hard-overlays /tmp/hard-overlays]   # a PNG of each wrong hard-set answer
+      [--hard-rows /tmp/hard-rows.json]      # one JSON row per hard-set image
 """
 
 from __future__ import annotations
@@ -182,7 +183,8 @@ def write_overlay(folder: pathlib.Path, name: str, image: np.ndarray, truth, res
 
 
 def hard_scores(detector, paper, n_seams: int, n_negatives: int,
-                cache: str = '', overlays: str = '') -> tuple[dict, list[str]]:
+                cache: str = '', overlays: str = '', rows_file: str = ''
+                ) -> tuple[dict, list[str]]:
     """Both detectors, cold (one full search per image, as on a first frame), on the seeded
     hard set (weld_sim.hard_scenes: photo-like seams and negatives, 640x480 to 4K), scored by
     seam_metrics.detection_correct (the rule of ../shared/real_seams/score.py). Returns the
@@ -192,7 +194,9 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
     (even indices): the *_eval_half keys (odd indices) are the held-out figures. With cache,
     rendered scenes are kept there
     (hard_set_files.cached_render: the same bytes, keyed by the rendering code). With overlays,
-    a PNG of each wrong answer (a false or wrong seam, a missed one) is written there."""
+    a PNG of each wrong answer (a false or wrong seam, a missed one) is written there; with
+    rows_file, one JSON row per image (index, kind, size, found, right, confidence, detector,
+    reason, ms) for analysis."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
     specs = hs.hard_set(n_seams, n_negatives)
@@ -211,10 +215,14 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
                          confidence=float(ours.confidence) if ours.found else 0.0,
                          ok=detection_correct(ours, truth, size), ms=wall * 1e3,
                          paper_found=base.found, paper_ok=detection_correct(base, truth, size),
-                         size=size))
+                         size=size, detector=ours.detector, reason=ours.reason))
         if folder is not None and not rows[-1]['ok']:
             write_overlay(folder, f'{spec.name}_{"wrong" if ours.found else "missed"}',
                           frame.image, truth, ours)
+    if rows_file:
+        pathlib.Path(rows_file).write_text(json.dumps(
+            [{**r, 'ok': bool(r['ok']), 'paper_ok': bool(r['paper_ok'])} for r in rows],
+            indent=0))
     seams = [r for r in rows if r['has_seam']]
     negatives = [r for r in rows if not r['has_seam']]
     found = [r for r in rows if r['found']]
@@ -393,6 +401,9 @@ def main() -> None:
     parser.add_argument('--hard-overlays', default='',
                         help='folder for a PNG of each wrong hard-set answer (truth green, '
                              "answer red, reason written on it; '' writes none)")
+    parser.add_argument('--hard-rows', default='',
+                        help="JSON file for one row per hard-set image (kind, found, right, "
+                             "confidence, detector, reason, ms; '' writes none)")
     parser.add_argument('--fit-confidence', action='store_true',
                         help='fit the evidence model and the confidence map on the hard set\'s '
                              'training half (even indices) and write them to '
@@ -457,7 +468,7 @@ def main() -> None:
               f'  {"flash " if r["flash"] else ""}{r["reason"]}')
     hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
         hard_scores(detector, paper, args.hard_seams, args.hard_negatives, args.hard_cache,
-                    args.hard_overlays)
+                    args.hard_overlays, args.hard_rows)
     for line in hard_lines:
         print(line)
     positives = [r for r in rows if r['has_seam']]
