@@ -16,11 +16,12 @@ pipe:
   or refused), ``('stopped',)``.
 
 The interlocks are the same code as before (plan_executor, control_loop, torch), only in this
-process. Once set up, the process asks for real-time priority (SCHED_FIFO 1 on every thread,
-else nice -10, else nothing) and says once what it got. The loss of the node is an e-stop: a
-closed pipe (the node died) latches it, arc off first, then hold, and ends the process (relays
-open, the servos keep their last goal); no heartbeat for NODE_TIMEOUT_S (the node hangs)
-aborts a running plan the same way. Pure Python (no rclpy).
+process. Once set up, the process asks for real-time priority (SCHED_FIFO
+realtime.LEVEL_CONTROL on every thread, else nice -10, else nothing) and says once what it
+got. The loss of the node is an e-stop: a closed pipe (the node died) latches it, arc off
+first, then hold, and ends the process (relays open, the servos keep their last goal); no
+heartbeat for NODE_TIMEOUT_S (the node hangs) aborts a running plan the same way. Pure
+Python (no rclpy).
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ import dataclasses
 import multiprocessing
 import os
 import signal
-import sys
 import threading
 import time
 import traceback
@@ -107,12 +107,12 @@ class BusState:
 
 
 def raise_process_priority(realtime_wanted: bool = True) -> tuple[str, str]:
-    """SCHED_FIFO 1 for every thread of this process (threads started later inherit it), else
-    nice -10, else nothing.
+    """SCHED_FIFO realtime.LEVEL_CONTROL for every thread of this process (threads started
+    later inherit it), else nice -10, else nothing.
 
     Called once the process has imported and set up everything: a real-time process that is
     still importing numpy would take a core from the software servo bus (and everything else
-    at priority 1) for hundreds of ms. The loop sleeps most of each period (and waits for
+    at that priority) for hundreds of ms. The loop sleeps most of each period (and waits for
     replies in select(), not spinning), so it costs the host little. Returns (what it got, why
     not real-time or '').
     """
@@ -366,7 +366,7 @@ def bus_main(conn, config: BusConfig) -> None:
     # Ctrl-C reaches the whole process group: the node handles it and sends 'stop', so that the
     # order stays arc off, loop, torque. SIGTERM (kill) ends this process the same way.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    sys.setswitchinterval(0.0005)       # the loop thread gets the lock back quickly
+    realtime.quick_thread_switches()    # the loop thread gets the lock back quickly
     try:
         proc = BusProcess(conn, config)
     except DriverError as exc:

@@ -44,10 +44,10 @@ class LoopSnapshot:
 
 
 def raise_thread_priority(realtime_wanted: bool, nice: int) -> str:
-    """Give the calling thread real-time round-robin priority 1 (realtime), else the nice
-    value; best effort (needs CAP_SYS_NICE). A control loop outranks the ROS executor and other
-    work on the host: it sleeps most of each period, so it costs them little. Returns what it
-    got."""
+    """Give the calling thread real-time round-robin priority realtime.LEVEL_CONTROL (realtime),
+    else the nice value; best effort (needs CAP_SYS_NICE). A control loop outranks the ROS
+    executor and other work on the host: it sleeps most of each period, so it costs them little.
+    Returns what it got."""
     return realtime.raise_priority(realtime_wanted, nice=nice)[0]
 
 

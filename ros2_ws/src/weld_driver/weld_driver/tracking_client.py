@@ -17,6 +17,7 @@ from geometry_msgs.msg import Point
 from weld_msgs.msg import SeamPath, TrackingCorrection
 from weld_msgs.qos import SEAM_TRACKED, TRACKING_CORRECTION, qos_for
 from weld_msgs.tracking import END_OF_SEAM_PREFIX  # the seam is not lost on its last stretch
+from weld_node.realtime import quick_thread_switches, set_tracking_priority
 from weld_node.run_id import RunFilter
 
 from weld_driver import plan_correction as pc
@@ -72,6 +73,11 @@ class Tracking:
         self.compute: collections.deque = collections.deque(maxlen=2000)   # [s]
         # [s] this driver's share of the latency: reception of the seam -> bus process took it
         self.in_driver: collections.deque = collections.deque(maxlen=2000)
+        quick_thread_switches()   # a seam's worker gets the lock from the executor at once
+        # the node's executor takes /weld/seam_tracked: at the tracking priority while a plan
+        # executes (it is built, and spins, in the main thread)
+        self._executor_tid = threading.get_native_id()
+        self._executor_raised = False
         self._thread = threading.Thread(target=self._run, name='weld_driver_tracking',
                                         daemon=True)
         self._thread.start()
@@ -112,6 +118,12 @@ class Tracking:
 
     # --- the worker ---------------------------------------------------------------------------
     def _run(self) -> None:
+        # real-time LEVEL_TRACKING (below the bus loop): a correction never waits behind the
+        # host's other work; it sleeps unless a seam arrives, and a step takes ~2 ms
+        why = set_tracking_priority(True, [threading.get_native_id()])
+        if why:
+            self.log.warning(f'tracking at normal priority: {why}; corrections may come late '
+                             'on a busy host')
         while not self._stop.is_set():
             self._wake.wait(0.02)       # also without messages: the lost-seam distance grows
             self._wake.clear()
@@ -150,6 +162,10 @@ class Tracking:
         with self._lock:
             item, self._newest = self._newest, None
         state = self.node.bus.state
+        executing = state is not None and state.executing
+        if executing != self._executor_raised:
+            self._executor_raised = executing
+            set_tracking_priority(executing, [self._executor_tid])
         if state is None or not state.executing or not self.node.bus.alive():
             if state is not None and not state.executing:
                 self.tracker = None

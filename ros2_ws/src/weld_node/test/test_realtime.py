@@ -33,3 +33,23 @@ def test_not_asked_gives_the_nice_value():
     assert out['got'] == ('nice 5', '') and out['nice'] == 5
     assert realtime.process_threads() and threading.get_native_id() in \
         realtime.process_threads()
+
+
+def test_tracking_priority_is_real_time_below_control_or_says_why():
+    assert realtime.LEVEL_TRACKING < realtime.LEVEL_CONTROL < realtime.LEVEL_SIMULATOR
+    out = {}
+
+    def run():
+        tid = threading.get_native_id()
+        out['why_on'] = realtime.set_tracking_priority(True, [tid])
+        out['on'] = os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
+        out['why_off'] = realtime.set_tracking_priority(False, [tid])
+        out['off'] = os.sched_getscheduler(tid)
+    thread = threading.Thread(target=run)
+    thread.start()
+    thread.join()
+    if out['why_on']:
+        assert 'SCHED_FIFO 1 refused' in out['why_on']
+    else:
+        assert out['on'] == (os.SCHED_FIFO, realtime.LEVEL_TRACKING)
+        assert out['why_off'] == '' and out['off'] == os.SCHED_OTHER

@@ -11,6 +11,7 @@ finished, destroy the node, shut down; it returns the exit code (0 done, 2 refus
 
 from __future__ import annotations
 
+import gc
 import sys
 import traceback
 from typing import Any, Callable, Iterable
@@ -168,6 +169,10 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
         node = node_class(**(node_kwargs or {}))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        # Everything made so far (modules, tables, the node) lives as long as the process:
+        # out of the cyclic collector's way, a full collection no longer walks it while holding
+        # the interpreter lock (it took 10 % of camera_sim's main thread and stalled its frames)
+        gc.freeze()
         # Started by weld_stack.py: end when it is gone, should its SIGTERM not have come.
         parent = parent_watch.expected_parent()
         if finished is None and parent is None:

@@ -43,6 +43,7 @@ from weld_msgs.msg import ExecutionState, SeamPath
 from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, EXECUTION_STATE, IMAGE_COMPRESSED,
                            IMAGE_RAW, JOINT_STATES, SEAM_IMAGE, SEAM_PATH, SEAM_TRACKED, qos_for)
 from weld_node.node_runner import declare_parameters, run_node
+from weld_node.realtime import quick_thread_switches, set_tracking_priority
 
 from weld_perception.camera_model import (CameraModel, CameraModelError, camera_disagreement_px,
                                           config_dir, fit_camera_to_image, load_calibration,
@@ -115,6 +116,7 @@ class SeamDetectorNode(Node):
         self.tracking = bool(p['tracking'])
         if self.tracking:
             self._setup_tracking(p)
+        self._worker_tid = 0
         self._worker = threading.Thread(target=self._work, name='seam_detector', daemon=True)
         self._worker.start()
         if self.camera_error:
@@ -200,6 +202,7 @@ class SeamDetectorNode(Node):
         self._executing = False
         self._last_seam: SeamPath | None = None    # the last found seam on /weld/seam_path
         self._reference: SeamPath | None = None    # frozen at the start of EXECUTING
+        self._reference_m = np.zeros((0, 3))        # its points (N, 3) [m], base_link
         self._joints: np.ndarray | None = None     # newest joint angles [rad], arm order
         self._last_track: TrackResult | None = None
         self.track_stats = dict(tracked=0, lost=0, flash=0, end=0, frames=0, last_ms=0.0,
@@ -209,6 +212,9 @@ class SeamDetectorNode(Node):
                                  qos_for(EXECUTION_STATE))
         self.create_subscription(JointState, JOINT_STATES, self._on_joint_states,
                                  qos_for(JOINT_STATES))
+        quick_thread_switches()   # a frame's worker gets the lock from the executor at once
+        self._executor_tid = threading.get_native_id()   # run_node spins where it builds us
+        self._priority_refused = ''
         self.get_logger().info('tracking on: while EXECUTING the seam ahead of the torch goes '
                                f'to {SEAM_TRACKED}, {SEAM_PATH} keeps the plan\'s seam')
 
@@ -219,9 +225,14 @@ class SeamDetectorNode(Node):
             self._executing = msg.state == EXECUTING
             if self._executing and not was:
                 self._reference = self._last_seam
+                self._reference_m = np.array([[p.x, p.y, p.z] for p in self._reference.points],
+                                             dtype=float).reshape(-1, 3) \
+                    if self._reference is not None else np.zeros((0, 3))
                 if self.tracker is not None:
                     self.tracker.reset()
             reference = self._reference
+        if self._executing != was:
+            self._tracking_priority(self._executing)
         if self._executing and not was:
             if reference is None:
                 self.get_logger().error('EXECUTING, but no seam was published before: nothing '
@@ -235,6 +246,18 @@ class SeamDetectorNode(Node):
             self.get_logger().info(f'{STATE_NAMES.get(int(msg.state), msg.state)}: tracking '
                                    f'ends ({s["tracked"]} frames tracked, {s["flash"]} flash '
                                    f'frames rejected, {s["lost"]} lost); search resumes')
+
+    def _tracking_priority(self, on: bool) -> None:
+        """While a weld is tracked, the frame's path through this node (the executor that takes
+        it, the worker that measures it) runs at real-time priority LEVEL_TRACKING: below the
+        arm's control, above the host's other work. The searches before and after run as
+        before."""
+        threads = [self._executor_tid] + ([self._worker_tid] if self._worker_tid else [])
+        why = set_tracking_priority(on, threads)
+        if why and not self._priority_refused:
+            self._priority_refused = why
+            self.get_logger().warning(f'tracking at normal priority: {why}; corrections may '
+                                      'come late on a busy host')
 
     def _on_joint_states(self, msg: JointState) -> None:
         if self.arm is None:
@@ -284,7 +307,7 @@ class SeamDetectorNode(Node):
             return                          # counted and reported by _decode
         t0 = time.perf_counter()
         with self._track_lock:
-            reference, q = self._reference, self._joints
+            reference, ref, q = self._reference, self._reference_m, self._joints
         camera, refusal = self._camera_for(image.shape)
         if camera is None:
             result = TrackResult(found=False, reason=f'no detection: {refusal}')
@@ -299,7 +322,6 @@ class SeamDetectorNode(Node):
             tip = body = None
             if q is not None:
                 tip, body = torch_from_joints(self.arm, q)
-            ref = np.array([[p.x, p.y, p.z] for p in reference.points], dtype=float)
             result = self.tracker.measure(image, ref, tip, body, camera=camera)
             if q is None and result.found:
                 result.reason = ('torch position unknown (no /joint_states yet): measured '
@@ -322,6 +344,7 @@ class SeamDetectorNode(Node):
 
     # ------------------------------------------------------------------ worker
     def _work(self) -> None:
+        self._worker_tid = threading.get_native_id()
         while True:
             with self._lock:
                 while self._latest is None and not self._stop:

@@ -360,15 +360,25 @@ class SeamTracker:
         if key != self._temporal_ref:
             self._temporal_ref = key
             self._offsets.clear()
-        grid = np.rint(s / cfg.station_spacing).astype(int)
+        grid = np.rint(s / cfg.station_spacing).astype(int)     # increasing along s
         agree = ok.copy()
-        if self._offsets:
-            for i in np.nonzero(ok)[0]:
-                values = [frame[grid[i]] for frame in self._offsets if grid[i] in frame]
-                if values and abs(off[i] - float(np.median(values))) > cfg.temporal_tolerance:
-                    agree[i] = False
+        idx = np.nonzero(ok)[0]
+        if self._offsets and len(idx):
+            # (earlier frames, stations measured now): each frame's offset at that station
+            past = np.full((len(self._offsets), len(idx)), np.nan)
+            for row, (stations, offsets) in zip(past, self._offsets):
+                if len(stations):
+                    at = np.minimum(np.searchsorted(stations, grid[idx]), len(stations) - 1)
+                    hit = stations[at] == grid[idx]
+                    row[hit] = offsets[at[hit]]
+            count = np.count_nonzero(~np.isnan(past), axis=0)
+            seen = count > 0
+            ordered = np.sort(past[:, seen], axis=0)             # the gaps (nan) sort last
+            n, cols = count[seen], np.arange(int(seen.sum()))
+            median = 0.5 * (ordered[(n - 1) // 2, cols] + ordered[n // 2, cols])
+            agree[idx[seen]] = np.abs(off[idx[seen]] - median) <= cfg.temporal_tolerance
         if cfg.temporal_frames > 1:
-            self._offsets.append(dict(zip(grid[ok].tolist(), off[ok].tolist())))
+            self._offsets.append((grid[ok], off[ok].copy()))
         return agree
 
     def _hidden_by(self, camera: CameraModel, points: np.ndarray) -> np.ndarray:

@@ -41,6 +41,7 @@ from weld_msgs.msg import SeamPath, TorchState
 from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, GROUND_TRUTH_SEAM, IMAGE_COMPRESSED,
                            IMAGE_RAW, JOINT_STATES, TORCH_STATE, qos_for)
 from weld_node.node_runner import declare_parameters, run_node
+from weld_node.realtime import set_tracking_priority
 from weld_perception.camera_model import fill_camera_info_msg
 from weld_perception.image_conversion import fill_compressed_msg, fill_image_msg
 from weld_perception.seam_result import JOINT_BUTT, ORIENTATION_CURVED, classify_orientation
@@ -241,6 +242,24 @@ class CameraSimNode(Node):
         t0 = time.monotonic()
         frame = self.camera.render(slot, heat, pose, arc_on, self.bead)
         self._render_s = time.monotonic() - t0
+        # the read-out and hand-over at the seam tracking's priority, as a camera driver's
+        # would be: a frame is not held back by the host's other work once it is taken
+        tid = threading.get_native_id()
+        raised = not set_tracking_priority(True, [tid])
+        try:
+            stamp, ready_ns = self._publish_image(frame)
+        finally:
+            if raised:
+                set_tracking_priority(False, [tid])
+        self.info.header.stamp = stamp
+        self.info_pub.publish(self.info)
+        self._publish_truth(heat, frame.motion_time_s, stamp, ready_ns)
+        self.frames += 1
+        self.flashes += int(frame.flash)
+        self.heat_time = heat
+
+    def _publish_image(self, frame) -> tuple:
+        """Stamp the frame now (its read-out), publish it: (the stamp, its time [ns])."""
         ready = self.get_clock().now()
         stamp = ready.to_msg()
         if self.encoding == 'raw':
@@ -254,12 +273,7 @@ class CameraSimNode(Node):
         msg.header.stamp = stamp
         msg.header.frame_id = self.frame_id
         self.image_pub.publish(msg)
-        self.info.header.stamp = stamp
-        self.info_pub.publish(self.info)
-        self._publish_truth(heat, frame.motion_time_s, stamp, ready.nanoseconds)
-        self.frames += 1
-        self.flashes += int(frame.flash)
-        self.heat_time = heat
+        return stamp, ready.nanoseconds
 
     def _publish_truth(self, heat: float, drawn: float, stamp, now_ns: int) -> None:
         """/ground_truth/seam of what the frame shows: with every frame while the plates move,

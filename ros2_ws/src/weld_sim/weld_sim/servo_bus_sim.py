@@ -485,15 +485,16 @@ class PtyBus:
                 pass
 
 
-#: Real-time priority of the simulator: above the driver's bus process (SCHED_FIFO 1), which
-#: stands on the other side of the wire; real servos never wait for the host's CPU.
-SIM_PRIORITY = 2
+#: Real-time priority of the simulator: above the driver's bus process (SCHED_FIFO
+#: realtime.LEVEL_CONTROL), which stands on the other side of the wire; real servos never wait
+#: for the host's CPU.
+SIM_PRIORITY = realtime.LEVEL_SIMULATOR
 
 
 def raise_priority() -> str:
     """Real servos answer within microseconds whatever the host does; a simulator process on
     a busy host may wait tens of ms for a CPU. Round-robin real-time priority SIM_PRIORITY
-    (above the driver's bus process and anything else of the stack at priority 1) lets the
+    (above the driver's bus process and anything else of the stack) lets the
     simulator answer at once; it sleeps in select() between packets and spins at most ~0.5 ms
     per reply, and the kernel's real-time throttling bounds it anyway. Falls back to nice -10,
     then to nothing. Returns what it got."""
