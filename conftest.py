@@ -40,6 +40,19 @@ def pytest_configure(config):
     os.environ.update(camera_publisher_env())
 
 
+@pytest.fixture(autouse=True)
+def test_process_keeps_normal_priority():
+    """No test may leave the test process's own thread real-time (a node under test raising
+    the thread that spins it): everything started afterwards would inherit it and starve the
+    host."""
+    yield
+    policy = os.sched_getscheduler(0) & ~os.SCHED_RESET_ON_FORK
+    if policy != os.SCHED_OTHER:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        pytest.fail(f'the test left the test process at scheduling policy {policy} '
+                    '(real-time); it must not raise threads it does not own')
+
+
 def pytest_report_header(config):
     return (f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}")

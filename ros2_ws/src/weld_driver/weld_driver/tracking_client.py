@@ -17,6 +17,7 @@ from geometry_msgs.msg import Point
 from weld_msgs.msg import SeamPath, TrackingCorrection
 from weld_msgs.qos import SEAM_TRACKED, TRACKING_CORRECTION, qos_for
 from weld_msgs.tracking import END_OF_SEAM_PREFIX  # the seam is not lost on its last stretch
+from weld_node.node_runner import spinning_thread
 from weld_node.realtime import quick_thread_switches, set_tracking_priority
 from weld_node.run_id import RunFilter
 
@@ -75,8 +76,7 @@ class Tracking:
         self.in_driver: collections.deque = collections.deque(maxlen=2000)
         quick_thread_switches()   # a seam's worker gets the lock from the executor at once
         # the node's executor takes /weld/seam_tracked: at the tracking priority while a plan
-        # executes (it is built, and spins, in the main thread)
-        self._executor_tid = threading.get_native_id()
+        # executes, when it is run_node's (a test's executor is left alone)
         self._executor_raised = False
         self._thread = threading.Thread(target=self._run, name='weld_driver_tracking',
                                         daemon=True)
@@ -163,9 +163,10 @@ class Tracking:
             item, self._newest = self._newest, None
         state = self.node.bus.state
         executing = state is not None and state.executing
-        if executing != self._executor_raised:
+        executor = spinning_thread()
+        if executor and executing != self._executor_raised:
             self._executor_raised = executing
-            set_tracking_priority(executing, [self._executor_tid])
+            set_tracking_priority(executing, [executor])
         if state is None or not state.executing or not self.node.bus.alive():
             if state is not None and not state.executing:
                 self.tracker = None

@@ -39,10 +39,16 @@ def test_tracking_priority_is_real_time_below_control_or_says_why():
     assert realtime.LEVEL_TRACKING < realtime.LEVEL_CONTROL < realtime.LEVEL_SIMULATOR
     out = {}
 
+    def child():
+        out['child'] = os.sched_getscheduler(threading.get_native_id())
+
     def run():
         tid = threading.get_native_id()
         out['why_on'] = realtime.set_tracking_priority(True, [tid])
         out['on'] = os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
+        started = threading.Thread(target=child)        # started from a raised thread
+        started.start()
+        started.join()
         out['why_off'] = realtime.set_tracking_priority(False, [tid])
         out['off'] = os.sched_getscheduler(tid)
     thread = threading.Thread(target=run)
@@ -51,5 +57,8 @@ def test_tracking_priority_is_real_time_below_control_or_says_why():
     if out['why_on']:
         assert 'SCHED_FIFO 1 refused' in out['why_on']
     else:
-        assert out['on'] == (os.SCHED_FIFO, realtime.LEVEL_TRACKING)
+        policy, level = out['on']
+        assert policy & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+        assert level == realtime.LEVEL_TRACKING
+        assert out['child'] == os.SCHED_OTHER         # nothing it starts inherits it
         assert out['why_off'] == '' and out['off'] == os.SCHED_OTHER

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import gc
 import sys
+import threading
 import traceback
 from typing import Any, Callable, Iterable
 
@@ -126,6 +127,15 @@ def help_text(node_class: type, table: ParameterTable, usage_args: str = '') -> 
     return '\n\n'.join(part for part in (usage, doc, table.help_text()) if part)
 
 
+_SPINNING_THREAD: int | None = None     # native id of run_node's executor thread
+
+
+def spinning_thread() -> int | None:
+    """The native id of the thread in which run_node spins this process's node, None when the
+    node is not run by run_node (a test's executor, someone else's: never to be changed)."""
+    return _SPINNING_THREAD
+
+
 def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
              table: ParameterTable | None = None, node_kwargs: dict | None = None,
              fatal_errors: Iterable[type[BaseException]] = (), fatal_code: int = EXIT_FAILED,
@@ -173,6 +183,8 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
         # out of the cyclic collector's way, a full collection no longer walks it while holding
         # the interpreter lock (it took 10 % of camera_sim's main thread and stalled its frames)
         gc.freeze()
+        global _SPINNING_THREAD
+        _SPINNING_THREAD = threading.get_native_id()
         # Started by weld_stack.py: end when it is gone, should its SIGTERM not have come.
         parent = parent_watch.expected_parent()
         if finished is None and parent is None:

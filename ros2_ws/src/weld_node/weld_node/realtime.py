@@ -72,13 +72,16 @@ def quick_thread_switches() -> None:
 
 
 def set_tracking_priority(on: bool, threads: list[int]) -> str:
-    """SCHED_FIFO LEVEL_TRACKING for ``threads`` (native ids) while ``on``, back to the normal
-    policy (their niceness unchanged) when not. Returns '' or why it was refused (the threads
-    then keep their normal priority)."""
+    """SCHED_FIFO LEVEL_TRACKING for ``threads`` (native ids of threads the caller owns) while
+    ``on``, back to the normal policy (their niceness unchanged) when not. With
+    SCHED_RESET_ON_FORK: a process or thread started from a raised thread starts at normal
+    priority. Returns '' or why it was refused (the threads then keep their normal priority).
+    """
     try:
         for tid in threads:
             if on:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(LEVEL_TRACKING))
+                os.sched_setscheduler(tid, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK,
+                                      os.sched_param(LEVEL_TRACKING))
             else:
                 os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
         return ''

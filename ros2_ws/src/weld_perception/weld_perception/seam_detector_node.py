@@ -21,7 +21,8 @@ no search and publishes nothing on /weld/seam_path (which keeps the plan's seam)
 published last before EXECUTING is the reference, the torch is placed by forward kinematics of
 the newest joint states (weld_geometry, the arm file), and each frame gives one SeamPath on
 /weld/seam_tracked (stamp of the image, the seam measured ahead of the torch:
-seam_tracking.SeamTracker). After EXECUTING, the normal behaviour resumes. With tracking false
+seam_tracking.SeamTracker), measured in the image callback itself (a few ms; no hand-over to
+the worker) at real-time priority. After EXECUTING, the normal behaviour resumes. With tracking false
 none of this is created: the node is what it was before tracking existed.
 """
 
@@ -42,8 +43,8 @@ from weld_geometry.errors import GeometryError
 from weld_msgs.msg import ExecutionState, SeamPath
 from weld_msgs.qos import (CAMERA_INFO, DIAGNOSTICS, EXECUTION_STATE, IMAGE_COMPRESSED,
                            IMAGE_RAW, JOINT_STATES, SEAM_IMAGE, SEAM_PATH, SEAM_TRACKED, qos_for)
-from weld_node.node_runner import declare_parameters, run_node
-from weld_node.realtime import quick_thread_switches, set_tracking_priority
+from weld_node.node_runner import declare_parameters, run_node, spinning_thread
+from weld_node.realtime import set_tracking_priority
 
 from weld_perception.camera_model import (CameraModel, CameraModelError, camera_disagreement_px,
                                           config_dir, fit_camera_to_image, load_calibration,
@@ -116,7 +117,6 @@ class SeamDetectorNode(Node):
         self.tracking = bool(p['tracking'])
         if self.tracking:
             self._setup_tracking(p)
-        self._worker_tid = 0
         self._worker = threading.Thread(target=self._work, name='seam_detector', daemon=True)
         self._worker.start()
         if self.camera_error:
@@ -134,6 +134,13 @@ class SeamDetectorNode(Node):
 
     # ------------------------------------------------------------------ callbacks
     def _on_image(self, msg) -> None:
+        if self._tracking_now():
+            # a few ms per frame: measured here, without a hand-over to the worker (whose
+            # searches may take 100 ms; none runs while tracking)
+            with self._lock:
+                self.stats['received'] += 1
+            self._track(msg, self._decode(msg))
+            return
         with self._lock:
             if self._latest is not None:
                 self.stats['dropped'] += 1
@@ -212,8 +219,6 @@ class SeamDetectorNode(Node):
                                  qos_for(EXECUTION_STATE))
         self.create_subscription(JointState, JOINT_STATES, self._on_joint_states,
                                  qos_for(JOINT_STATES))
-        quick_thread_switches()   # a frame's worker gets the lock from the executor at once
-        self._executor_tid = threading.get_native_id()   # run_node spins where it builds us
         self._priority_refused = ''
         self.get_logger().info('tracking on: while EXECUTING the seam ahead of the torch goes '
                                f'to {SEAM_TRACKED}, {SEAM_PATH} keeps the plan\'s seam')
@@ -248,12 +253,11 @@ class SeamDetectorNode(Node):
                                    f'frames rejected, {s["lost"]} lost); search resumes')
 
     def _tracking_priority(self, on: bool) -> None:
-        """While a weld is tracked, the frame's path through this node (the executor that takes
-        it, the worker that measures it) runs at real-time priority LEVEL_TRACKING: below the
-        arm's control, above the host's other work. The searches before and after run as
-        before."""
-        threads = [self._executor_tid] + ([self._worker_tid] if self._worker_tid else [])
-        why = set_tracking_priority(on, threads)
+        """While a weld is tracked, the executor that takes and measures each frame (when
+        run_node spins it) runs at real-time priority LEVEL_TRACKING: below the arm's control,
+        above the host's other work. The searches before and after run as before."""
+        thread = spinning_thread()
+        why = set_tracking_priority(on, [thread]) if thread else ''
         if why and not self._priority_refused:
             self._priority_refused = why
             self.get_logger().warning(f'tracking at normal priority: {why}; corrections may '
@@ -344,7 +348,6 @@ class SeamDetectorNode(Node):
 
     # ------------------------------------------------------------------ worker
     def _work(self) -> None:
-        self._worker_tid = threading.get_native_id()
         while True:
             with self._lock:
                 while self._latest is None and not self._stop:
@@ -412,8 +415,7 @@ class SeamDetectorNode(Node):
 
     def _process(self, msg) -> None:
         if self._tracking_now():
-            self._track(msg, self._decode(msg))
-            return
+            return                # a frame from before EXECUTING: the callback tracks now
         image = self._decode(msg)
         if image is None:
             return
