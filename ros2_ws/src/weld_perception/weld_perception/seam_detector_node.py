@@ -22,8 +22,8 @@ published last before EXECUTING is the reference, the torch is placed by forward
 the newest joint states (weld_geometry, the arm file), and each frame gives one SeamPath on
 /weld/seam_tracked (stamp of the image, the seam measured ahead of the torch:
 seam_tracking.SeamTracker), measured in the image callback itself (a few ms; no hand-over to
-the worker) at real-time priority. After EXECUTING, the normal behaviour resumes. With tracking false
-none of this is created: the node is what it was before tracking existed.
+the worker) at real-time priority. After EXECUTING, the normal behaviour resumes. With
+tracking false none of this is created: the node is what it was before tracking existed.
 """
 
 from __future__ import annotations
