@@ -63,8 +63,8 @@ class Supervisor:
         for spec, cmd in self.commands:
             child = NodeProcess(spec, cmd, self.run_dir, cwd=self.cwd)
             self.children.append(child)
-            nice = f', nice {spec.nice}' if spec.nice and not child.priority_refused else ''
-            print(f'weld_stack: started {spec.name} (pid {child.pid}{nice})', flush=True)
+            nice = f' at nice {spec.nice}' if spec.nice and not child.priority_refused else ''
+            print(f'weld_stack: started {spec.name} (pid {child.pid}){nice}', flush=True)
             if child.priority_refused:
                 print(f'weld_stack: warning: {spec.name} runs at normal priority: '
                       f'{child.priority_refused}; tracking corrections may come late on a '
