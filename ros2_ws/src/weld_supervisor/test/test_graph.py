@@ -58,11 +58,11 @@ def test_a_scenario_runs_the_live_camera_and_tracking_reaches_the_detector_and_d
         StackOptions(scenario=tmp_path / 'drift.yaml', tracking=False), tmp_path)}
     assert 'tracking' not in untracked['seam_detector']
     assert 'tracking' not in untracked['weld_driver']     # off: the nodes' own default
-    # tracked: frame -> detector -> driver is one control path, raised above the host's work
+    # tracked: frame -> detector -> driver is one control path, not nicer than the host's work
     nice = {spec.name: spec.nice for spec, _ in graph}
-    assert {n for n, v in nice.items() if v < 0} == {'camera_sim', 'seam_detector',
-                                                     'weld_driver'}
-    assert nice['trajectory_planner'] > 0 and nice['anfis_ik'] > 0
+    assert nice['seam_detector'] == nice['weld_driver'] == 0
+    assert nice['trajectory_planner'] > 0 and nice['anfis_ik'] > 0 and nice['camera_sim'] > 0
+    assert min(nice.values()) >= 0          # never raised for a whole process
     nice = {spec.name: spec.nice for spec, _ in build_graph(
         StackOptions(scenario=tmp_path / 'drift.yaml', tracking=False), tmp_path)}
     assert nice['camera_sim'] > 0 and nice['seam_detector'] > 0 and nice['weld_driver'] == 0

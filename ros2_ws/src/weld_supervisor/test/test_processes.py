@@ -52,22 +52,6 @@ def test_a_background_child_runs_nicer_and_so_do_its_threads(tmp_path):
         child.stop(timeout=30.0)
 
 
-def test_a_latency_child_runs_at_a_raised_priority_or_says_why_not(tmp_path):
-    spec = NodeSpec('child', 'none', 'none', ['--link', str(tmp_path / 'tty0')], nice=-10)
-    child = NodeProcess(spec, [sys.executable, '-c', CHILD, '--link', str(tmp_path / 'tty0')],
-                        tmp_path, cwd=tmp_path)
-    try:
-        assert child.wait_for_link(timeout=30.0)
-        mine = os.getpriority(os.PRIO_PROCESS, 0)
-        got = os.getpriority(os.PRIO_PROCESS, child.pid)
-        if child.priority_refused:          # no CAP_SYS_NICE: normal priority, and why
-            assert got == mine and 'nice -10 refused' in child.priority_refused
-        else:
-            assert got == max(mine - 10, -20)
-    finally:
-        child.stop(timeout=30.0)
-
-
 def test_a_child_that_ignores_sigint_and_sigterm_is_killed(tmp_path):
     child = start(tmp_path, '--link', str(tmp_path / 'tty0'), 'stubborn')
     assert child.wait_for_link(timeout=30.0)

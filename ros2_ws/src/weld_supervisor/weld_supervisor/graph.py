@@ -21,13 +21,14 @@ RUN_NODES = ('seam_detector', 'anfis_ik', 'trajectory_planner', 'weld_driver')
 NICE_BACKGROUND = 5
 BACKGROUND_NODES = ('trajectory_planner', 'anfis_ik', 'seam_detector', 'camera_sim',
                     'camera_node', 'bag_player', 'bag_recorder')
-# With tracking the camera, the detector and the driver node are one control path (frame ->
-# seam ahead of the torch -> correction in the bus process, 20 ms at p99): they run at this
-# niceness instead, above everything of the host at normal priority but below the real-time
-# bus loop, servo simulator and relay guard. Where the system refuses (no CAP_SYS_NICE) they
-# run at normal priority and the entry script says so.
-NICE_LATENCY = -10
-LATENCY_NODES = ('camera_sim', 'camera_node', 'bag_player', 'seam_detector', 'weld_driver')
+# With tracking, seam_detector is on a control path (frame -> seam ahead of the torch ->
+# correction in the bus process): it runs at normal priority instead, and its time-critical
+# thread raises itself while a weld is tracked (weld_node.realtime.LEVEL_TRACKING, bursts of a
+# few ms), as do the driver's and camera_sim's frame hand-over. No whole process is raised:
+# camera_sim at nice -10 (its renderer, ~70 % of a core) starved the kernel workers that carry
+# the servo bus's pty bytes (nice 0) beside two busy loops, and a tracked weld aborted with no
+# status packet for 81 ms.
+LATENCY_NODES = ('seam_detector',)
 # The processes that publish raw camera frames (1.3 MB at 1280x1024) get a Fast DDS profile
 # with a shared-memory segment large enough for a frame (config/fastdds_camera_publisher.xml
 # says why), unless the user chose a profile of their own.
@@ -104,9 +105,8 @@ def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
                                ros_node='bag_recorder',
                                params=False), {}))
     for spec, _ in graph:
-        if options.tracking and spec.name in LATENCY_NODES:
-            spec.nice = NICE_LATENCY
-        elif spec.name in BACKGROUND_NODES:
+        if spec.name in BACKGROUND_NODES and not (options.tracking and
+                                                  spec.name in LATENCY_NODES):
             spec.nice = NICE_BACKGROUND
         if spec.name in CAMERA_PUBLISHERS:
             spec.env.update(camera_publisher_env())

@@ -103,14 +103,10 @@ class NodeProcess:
         # killed entry script cannot do that: then the kernel's SIGTERM ends every child.
         self.popen = subprocess.Popen(wrapped, stdout=self._log, stderr=subprocess.STDOUT,
                                       start_new_session=True, cwd=cwd, env=env)
-        self.priority_refused = ''   # why a raised priority (spec.nice < 0) was not given
-        if spec.nice:           # before the child's interpreter starts any thread (inherited)
+        if spec.nice > 0:       # before the child's interpreter starts any thread (inherited)
             try:
                 os.setpriority(os.PRIO_PROCESS, self.popen.pid,
-                               max(-20, min(os.getpriority(os.PRIO_PROCESS, 0) + spec.nice,
-                                            19)))
-            except PermissionError as exc:      # raising needs CAP_SYS_NICE
-                self.priority_refused = f'nice {spec.nice} refused ({exc.strerror})'
+                               min(os.getpriority(os.PRIO_PROCESS, 0) + spec.nice, 19))
             except OSError:     # it already ended: its exit code says why
                 pass
 

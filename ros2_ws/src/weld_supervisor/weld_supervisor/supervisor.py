@@ -63,12 +63,8 @@ class Supervisor:
         for spec, cmd in self.commands:
             child = NodeProcess(spec, cmd, self.run_dir, cwd=self.cwd)
             self.children.append(child)
-            nice = f' at nice {spec.nice}' if spec.nice and not child.priority_refused else ''
+            nice = f' at nice {spec.nice}' if spec.nice else ''
             print(f'weld_stack: started {spec.name} (pid {child.pid}){nice}', flush=True)
-            if child.priority_refused:
-                print(f'weld_stack: warning: {spec.name} runs at normal priority: '
-                      f'{child.priority_refused}; tracking corrections may come late on a '
-                      'busy host', file=sys.stderr, flush=True)
             # A node that opens a device made by a simulator needs the device to exist first.
             if not child.wait_for_link(LINK_TIMEOUT_S):
                 return self._child_failed(child, f'{spec.link()} did not appear')
