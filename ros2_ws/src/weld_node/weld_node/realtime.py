@@ -6,11 +6,11 @@ real-time priority costs the rest of the host little and keeps their timing hone
 machine. Asking needs CAP_SYS_NICE or an rtprio limit; without it they fall back to nice -10,
 then to nothing, and say which (callers log it once).
 
-The levels, highest first: the software servo bus (it stands for servos that never wait for
-the host), then the control of the arm and the arc (bus loop, relay refresh, relay guard),
-then, only while a weld is tracked, the seam tracking path (the detector's frame worker, the
-driver's correction thread): a frame's correction must not wait behind the host's other work
-(20 ms from frame to bus at p99), but it must never delay a control period.
+The levels, highest first: the software servo bus (it stands for servos that never wait for the
+host), then the control of the arm and the arc (bus loop, relay refresh, relay guard), then,
+only while a weld is tracked, the seam tracking path (the detector's executor, the driver's
+correction thread, camera_sim's frame hand-over): a frame's correction must not wait behind the
+host's other work (20 ms from frame to bus at p99), but it must never delay a control period.
 """
 
 from __future__ import annotations

@@ -24,10 +24,11 @@ BACKGROUND_NODES = ('trajectory_planner', 'anfis_ik', 'seam_detector', 'camera_s
 # With tracking, seam_detector is on a control path (frame -> seam ahead of the torch ->
 # correction in the bus process): it runs at normal priority instead, and its time-critical
 # thread raises itself while a weld is tracked (weld_node.realtime.LEVEL_TRACKING, bursts of a
-# few ms), as do the driver's and camera_sim's frame hand-over. No whole process is raised:
-# camera_sim at nice -10 (its renderer, ~70 % of a core) starved the kernel workers that carry
-# the servo bus's pty bytes (nice 0) beside two busy loops, and a tracked weld aborted with no
-# status packet for 81 ms.
+# few ms), as do the driver's correction thread and camera_sim's frame hand-over. No whole
+# process is raised: with camera_sim (its renderer ~70 % of a core), seam_detector and
+# weld_driver at nice -10, a tracked weld beside two busy loops aborted with no status packet
+# for 81 ms (the kernel workers that carry the servo pty's bytes run at nice 0; suspected,
+# not proven: an untracked weld once aborted the same way without it).
 LATENCY_NODES = ('seam_detector',)
 # The processes that publish raw camera frames (1.3 MB at 1280x1024) get a Fast DDS profile
 # with a shared-memory segment large enough for a frame (config/fastdds_camera_publisher.xml
