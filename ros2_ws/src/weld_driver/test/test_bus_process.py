@@ -135,6 +135,15 @@ def test_a_late_reply_mid_weld_is_retried_not_a_fault(client, make_plan):
     assert s.retried >= retried + 3 and s.timeouts >= 3
 
 
+def test_a_silent_bus_short_of_the_watchdog_is_held_and_counted(client, make_plan):
+    client.weld_until_arc(make_plan)
+    assert client.sim.control(op='stall', s=0.2)['ok']          # watchdog_timeout 0.5 s here
+    assert client.wait(lambda s: s.longest_silence_ms > 0, 10.0), client.logs
+    s = client.state()
+    assert s.state == ex.EXECUTING and s.torch_state.arc_on, s.reason
+    assert s.silent_periods >= 2 and 150 <= s.longest_silence_ms <= 500
+
+
 def test_a_reset_servo_and_a_tripped_watchdog_are_handled_at_the_next_plan(client, make_plan):
     client.weld_until_arc(make_plan, duration=2.0)
     assert client.wait(lambda s: s.state == ex.DONE)

@@ -195,6 +195,26 @@ def test_a_late_period_resumes_the_plan_where_it_was_instead_of_jumping_ahead(ar
     assert rest[-1][0] == pytest.approx(plan.duration + 0.045, abs=0.011)
 
 
+def test_a_silent_bus_period_holds_the_plan_and_keeps_the_torch_requests(arm, make_plan):
+    """hold(): the period the control loop could not read (no servo answered) writes nothing,
+    stops the plan's clock and keeps the arc as it was; the next period is not a watchdog gap."""
+    e = ex.Executor(arm, ex.ExecutorParams(auto_start=True, watchdog_timeout=0.1))
+    plan = make_plan()
+    e.offer_plan(plan)
+    cmds = run(e, plan.positions[0], steps=150)
+    now, last = cmds[-1]
+    t_exec = e._t_exec
+    for k in range(1, 4):                        # 3 held periods, 30 ms apart: 90 ms in all
+        held = e.hold(now + 0.03 * k)
+        assert held.goal is None and held.torque is None and held.state == ex.EXECUTING
+        assert (held.want_gas, held.want_arc) == (last.want_gas, last.want_arc) == (True, True)
+        assert e._t_exec == t_exec
+    cmd = e.step(now + 0.095, last.goal)
+    assert cmd.state == ex.EXECUTING and e._t_exec == pytest.approx(t_exec + 0.005)
+    e.set_estop(True)
+    assert e.hold(now + 0.1) is None             # an e-stop is step()'s to handle
+
+
 def test_bus_fault_aborts_and_torque_off_without_hold(arm, make_plan):
     e = ex.Executor(arm, ex.ExecutorParams(auto_start=True, hold_on_fault=False))
     plan = make_plan()
@@ -360,6 +380,37 @@ def test_estop_from_another_thread_is_arc_off_at_once(rig, make_plan):
     print(f'e-stop -> arc off {latency * 1000:.2f} ms')
     rig.loop.estop(False)
     assert rig.wait(lambda: rig.loop.snapshot().command.state == ex.IDLE)
+
+
+def test_a_silent_bus_short_of_the_watchdog_holds_then_the_weld_goes_on(
+        bus_sim, arm, make_plan):
+    """No servo answers for 120 ms (what a busy host does to a serial port's bytes): the loop
+    holds, says so, and goes on welding; watchdog_timeout 0.3 s here."""
+    rig = Rig(bus_sim, arm, watchdog_timeout=0.3)
+    try:
+        rig.weld_until_arc(make_plan)
+        assert rig.sim.control(op='stall', s=0.12)['ok']
+        assert rig.wait(lambda: rig.loop.longest_silence > 0, 5.0), rig.logs
+        assert rig.executor.state == ex.EXECUTING and rig.torch.snapshot().arc_on, rig.logs
+        assert rig.loop.silent_periods >= 2 and 0.1 <= rig.loop.longest_silence <= 0.3
+        assert any(lvl == 'warn' and 'the bus was silent for' in text for lvl, text in rig.logs)
+        assert rig.wait(lambda: rig.loop.snapshot().reading.ok)
+    finally:
+        rig.close()
+
+
+def test_a_silent_bus_past_the_watchdog_is_a_fault_arc_off(bus_sim, arm, make_plan):
+    rig = Rig(bus_sim, arm, watchdog_timeout=0.3)
+    try:
+        rig.weld_until_arc(make_plan)
+        t_fault = rig.sim.control(op='stall', s=2.0)['t']
+        latency = rig.arc_off_after(t_fault)
+        assert rig.wait(lambda: rig.executor.state == ex.ABORTED)
+        assert 'no servo answered for' in rig.executor.reason, rig.executor.reason
+        assert 0.25 <= latency <= 1.0, latency     # the limit, plus at most a read or two
+        print(f'silent bus -> arc off {latency * 1000:.0f} ms (limit 300 ms)')
+    finally:
+        rig.close()
 
 
 def test_a_stalled_loop_is_caught_by_the_supervisor(rig, make_plan):

@@ -77,11 +77,24 @@ def test_silent_servo_fails_the_read_after_bounded_retries(bus, bus_sim):
     assert bus.read_state().ok
     bus_sim.control(op='fault', id=2, fault='no_reply')
     r = bus.read_state()
-    assert not r.ok and 2 in r.failed_ids and r.attempts == 3
+    assert not r.ok and 2 in r.failed_ids and r.attempts == 3 and not r.silent
     assert 'servo' in r.reason and np.all(np.isnan(r.positions))
     assert 'servo 2 (shoulder' in bus.diagnose()
     bus_sim.control(op='fault', id=2, fault='none')
     assert bus.read_state().ok                        # recovers when it answers again
+
+
+def test_a_bus_that_answers_nothing_is_a_silent_reading_without_retries(bus, bus_sim):
+    """Nothing back from any servo (the host holds the port's bytes up) is told apart from one
+    silent servo: reported at once, for the control loop to hold and read again."""
+    assert bus.read_state().ok
+    assert bus_sim.control(op='stall', s=0.3)['ok']
+    r = bus.read_state()
+    assert not r.ok and r.silent and r.attempts == 1 and r.failed_ids == [1, 2, 3]
+    assert 'no servo answered' in r.reason
+    time.sleep(0.35)
+    r = bus.read_state()                     # the held-up request may be answered first
+    assert bus.read_state().ok
 
 
 def test_corrupt_replies_count_as_crc_failures(bus, bus_sim):

@@ -104,6 +104,9 @@ class BusState:
     priority: str
     pid: int
     corrections: int = 0               # tracking corrections taken for the running plan
+    silent_periods: int = 0            # periods held because no servo answered (ControlLoop)
+    longest_silence_ms: float = 0.0    # [ms] the longest such silence that ended well
+    holding_silent: bool = False       # this period was such a hold
 
 
 def raise_process_priority(realtime_wanted: bool = True) -> tuple[str, str]:
@@ -320,7 +323,12 @@ class BusProcess:
             idle_stalls=self.loop.idle_stalls if self.loop is not None else 0,
             torque_on=bool(snap.torque_on) if snap is not None else False,
             priority=self.priority, pid=os.getpid(),
-            corrections=core.corrections_taken)
+            corrections=core.corrections_taken,
+            silent_periods=self.loop.silent_periods if self.loop is not None else 0,
+            longest_silence_ms=self.loop.longest_silence * 1000.0 if self.loop is not None
+            else 0.0,
+            holding_silent=bool(reading is not None and reading.silent and cmd is not None
+                                and not cmd.fault))
 
     # --- main ---------------------------------------------------------------------------------
     def run(self) -> None:

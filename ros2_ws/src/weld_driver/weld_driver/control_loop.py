@@ -3,6 +3,15 @@
 In the stack it runs inside the driver's bus process (bus_process.py), not in the node. Each
 period: sync-read the servos; on a failed read or a hardware error while a plan runs, arc off at
 once; step the Executor; switch the torch (arc first); then torque and sync-write the goal.
+
+A read that no servo answered at all (BusReading.silent) is not a fault at once. On a loaded
+host the kernel worker that carries a serial port's received bytes (a pty's both ways, a USB
+adapter's replies) can wait tens of ms for a CPU, so a healthy bus goes quiet now and then:
+measured 52-65 ms beside two busy loops on 2 cores. The loop then holds (nothing written, the
+servos keep their last goal, the plan's clock stops) and reads again next period, for up to
+watchdog_timeout since the last answered read was sent. That is also the servos' own Bus
+Watchdog, so they cannot have stopped themselves meanwhile; beyond it, or when one servo is
+silent while the others answer, it is a fault as before.
 Callers on other threads (the bus process's pipe thread) only latch requests (plan, start,
 e-stop) and read snapshots. An e-stop also opens the trigger relay directly from the caller's
 thread, before the loop even sees it.
@@ -82,6 +91,10 @@ class ControlLoop:
         self.supervisor_fault = ''
         self.idle_stalls = 0          # stalls seen while idle (no fault: nothing to stop)
         self._idle_stall = False
+        self._heard = clock()         # [s] when the last read that a servo answered was sent
+        self.silent_periods = 0       # periods held because no servo answered
+        self.longest_silence = 0.0    # [s] the longest such silence that ended well
+        self._silence = 0.0           # [s] the silence going on now (0 when the bus answers)
         self.nice = -10
         # not real-time: dynamixel_sdk spins on the port while it waits for a reply, and a
         # spinning real-time thread starves the process that should answer (tried: worse)
@@ -177,10 +190,32 @@ class ControlLoop:
         """One control period (public so tests and benchmarks can step it)."""
         reading = self.bus.read_state()
         bus_fault = '' if reading.ok else reading.reason
+        cmd = None
+        silence = self.clock() - self._heard
+        limit = self.executor.params.watchdog_timeout
+        if reading.silent and silence <= limit:
+            cmd = self.executor.hold(now)
+            if cmd is not None:
+                self.silent_periods += 1
+                self._silence, bus_fault = silence, ''
+            else:
+                bus_fault = ''                    # an e-stop or a pending fault decides
+        elif reading.silent or (self._silence and silence > limit and self.executor.busy):
+            # the whole bus quiet for longer than the servos' Bus Watchdog: they may have
+            # stopped themselves, and a healthy host would have answered by now
+            bus_fault = (f'no servo answered for {silence * 1000:.0f} ms (limit '
+                         f'watchdog_timeout {limit * 1000:.0f} ms): {reading.reason or "ok"}')
+        if not reading.silent:
+            if self._silence and not bus_fault:
+                self.longest_silence = max(self.longest_silence, silence)
+                self.log('warn', f'the bus was silent for {silence * 1000:.0f} ms (no servo '
+                                 'answered: a busy host); held, then went on')
+            self._heard, self._silence = reading.stamp, 0.0
         if bus_fault and (self.executor.busy or self.torch.snapshot().state != IDLE):
             self.torch.fault(bus_fault)           # arc off before anything else
-        measured = reading.positions if np.all(np.isfinite(reading.positions)) else None
-        cmd = self.executor.step(now, measured, bus_fault)
+        if cmd is None:
+            measured = reading.positions if np.all(np.isfinite(reading.positions)) else None
+            cmd = self.executor.step(now, measured, bus_fault)
         if cmd.fault:
             self.torch.fault(cmd.fault)
         else:

@@ -345,8 +345,10 @@ class DriverNode(Node):
             bus.level = DiagnosticStatus.ERROR
             bus.message = f'not ready: {snap.bus_error if snap else "starting the bus process"}'
         else:
-            bus.level = DiagnosticStatus.OK if snap.reading_ok else DiagnosticStatus.ERROR
-            bus.message = 'ok' if snap.reading_ok else snap.reading_reason
+            bus.level = DiagnosticStatus.OK if snap.reading_ok else (
+                DiagnosticStatus.WARN if snap.holding_silent else DiagnosticStatus.ERROR)
+            bus.message = 'ok' if snap.reading_ok else (
+                'holding: ' if snap.holding_silent else '') + snap.reading_reason
         if snap is not None:
             bus.values = [KeyValue(key=k, value=v) for k, v in (
                 ('loop_hz', f'{snap.loop_hz:.1f}'), ('jitter_p99_ms', f'{snap.jitter_p99_ms:.2f}'),
@@ -354,6 +356,8 @@ class DriverNode(Node):
                 ('retries', str(snap.retried)), ('watchdog_clears', str(snap.watchdog_clears)),
                 ('status_return_level_fixes', str(snap.status_level_fixes)),
                 ('idle_stalls', str(snap.idle_stalls)), ('torque_on', str(snap.torque_on)),
+                ('silent_bus_periods', str(snap.silent_periods)),
+                ('longest_silent_bus_ms', f'{snap.longest_silence_ms:.0f}'),
                 ('bus_process_pid', str(snap.pid)), ('bus_process_priority', snap.priority))]
         plans = DiagnosticStatus(name='weld_driver: plans', level=DiagnosticStatus.OK,
                                  message=f'run {self._runs.run_id!r}', values=[

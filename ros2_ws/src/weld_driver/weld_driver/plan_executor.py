@@ -469,6 +469,24 @@ class Executor:
             self._following_error = 0.0
             return self._command(self._hold, None)
 
+    def hold(self, now: float) -> Command | None:
+        """A period without a reading because no servo answered at all (ControlLoop tolerates
+        a silent bus for up to watchdog_timeout). Nothing is written, so the servos keep their
+        last goal; the plan's clock does not advance (the weld resumes where it was, as after
+        any late period); the torch keeps its requests. None when an e-stop or a pending fault
+        is to be handled by step() instead."""
+        with self._lock:
+            if self._estop or self._pending_fault:
+                return None
+            self._last_step = now
+            traj = self.trajectory
+            if self.state != EXECUTING or traj is None:
+                return self._command(None, None)
+            self._t_prev = now
+            return self._command(None, None, gas=traj.gas_window(self._t_exec,
+                                                                 self.params.preflow_time),
+                                 arc=traj.arc_window(self._t_exec))
+
     def _begin(self, now: float, measured: np.ndarray) -> Command:
         self._start_requested = False
         why = self.torch_ready()

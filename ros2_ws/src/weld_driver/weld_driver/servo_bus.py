@@ -71,6 +71,10 @@ class BusReading:
     hardware_error: servo id -> Hardware Error Status value, only the non-zero ones.
     failed_ids: servos whose status packet was missing or corrupt on the last attempt.
     attempts: sync reads it took (1 + retries used). stamp: time.monotonic() of the read [s].
+    silent: no byte came back from any servo on the last attempt. One servo silent while the
+    others answer is that servo's fault; the whole bus silent is also what a busy host looks
+    like (the kernel worker that carries a serial port's received bytes waits for a CPU), so it
+    is not retried here: the control loop holds and tries again (ControlLoop).
     """
 
     ok: bool
@@ -82,6 +86,7 @@ class BusReading:
     reason: str
     attempts: int
     stamp: float
+    silent: bool = False
 
 
 class LatencyPortHandler(sdk.PortHandler):
@@ -94,6 +99,7 @@ class LatencyPortHandler(sdk.PortHandler):
     def __init__(self, port_name: str, latency_timer_ms: float):
         super().__init__(port_name)
         self.latency_timer_ms = float(latency_timer_ms)
+        self.received = 0        # bytes read from the port since it was made (counter)
 
     def reply_timeout_s(self, packet_length: int = 11) -> float:
         """[s] how long the SDK waits for a status packet of packet_length bytes."""
@@ -105,12 +111,12 @@ class LatencyPortHandler(sdk.PortHandler):
         the packet timeout: the SDK's rxPacket polls this in a loop, and a real-time thread
         that spins in it would starve the rest of the host (and the software bus)."""
         data = self.ser.read(length)
-        if data or not self.is_open_for_wait():
-            return data
-        remaining = (self.packet_start_time + self.packet_timeout - self.getCurrentTime())
-        if remaining > 0:
-            select.select([self.ser.fileno()], [], [], min(remaining, 50.0) / 1000.0)
-            data = self.ser.read(length)
+        if not data and self.is_open_for_wait():
+            remaining = (self.packet_start_time + self.packet_timeout - self.getCurrentTime())
+            if remaining > 0:
+                select.select([self.ser.fileno()], [], [], min(remaining, 50.0) / 1000.0)
+                data = self.ser.read(length)
+        self.received += len(data)
         return data
 
     def is_open_for_wait(self) -> bool:
@@ -429,18 +435,20 @@ class ServoBus:
                            for i, v in hw.items())
         return BusReading(not hw, pos, vel, cur, hw, [], reason, attempts, stamp)
 
-    def _failed(self, failed: list[int], why: str, attempts: int, stamp: float) -> BusReading:
+    def _failed(self, failed: list[int], why: str, attempts: int, stamp: float,
+                silent: bool = False) -> BusReading:
         nan = np.full(len(self.servos), np.nan)
         return BusReading(False, nan, nan.copy(), nan.copy(), {}, failed,
                           f'{why} (after {attempts} sync read{"s" if attempts > 1 else ""} '
                           f'in {(time.monotonic() - stamp) * 1000:.0f} ms)',
-                          attempts, stamp)
+                          attempts, stamp, silent)
 
     def read_state(self) -> BusReading:
         """SYNC_READ present current, velocity and position of every servo.
 
         Retries up to ``retries`` times when a status packet is missing or corrupt; a hardware
-        alert is not retried (the servo has stopped itself).
+        alert is not retried (the servo has stopped itself), nor an attempt that no servo
+        answered at all (the reading is then ``silent``: see BusReading).
         """
         stamp = time.monotonic()
         why, failed = '', []
@@ -450,6 +458,7 @@ class ServoBus:
                 why, failed = f'sync read: {self.ph.getTxRxResult(result)}', list(self.ids)
                 continue
             raw, errors, failed, why = {}, {}, [], ''
+            received = self.port.received
             for dxl_id in self.ids:
                 data, result, error = self.ph.readRx(self.port, dxl_id, ct.STATE_BLOCK_SIZE)
                 if result == sdk.COMM_SUCCESS and len(data) != ct.STATE_BLOCK_SIZE:
@@ -462,6 +471,9 @@ class ServoBus:
                 raw[dxl_id], errors[dxl_id] = data, error
             if not failed:
                 return self._decode(raw, errors, attempt, stamp)
+            if self.port.received == received:
+                return self._failed(failed, f'no servo answered ({why})', attempt, stamp,
+                                    silent=True)
             if attempt <= self.retries:
                 self.retried += 1
         return self._failed(failed, why, self.retries + 1, stamp)

@@ -39,6 +39,11 @@ JSON reply per line), or with ``control()`` below::
                                                      defaults (torque off), as after REBOOT
     {"op": "state"}                                  every servo's table values and counters
     {"op": "place", "id": 1, "ticks": 2048}         put a servo at a position (torque off only)
+    {"op": "stall", "s": 0.06}                       the whole bus hears nothing for 0.06 s:
+                                                     bytes wait in the pty and are answered
+                                                     after it (what a busy host does when the
+                                                     kernel worker that carries a serial
+                                                     port's bytes waits for a CPU)
 
 Each reply has "ok", and "t": the sender's time.monotonic() when the request took effect (the
 same clock as every process on the machine), so a test can time fault -> reaction.
@@ -224,6 +229,7 @@ class BusSim:
         self.parser = p2.PacketParser()
         self.packets = 0
         self.last_step = time.monotonic()
+        self.stall_until = 0.0      # [s] time.monotonic() until which the pty is not read
 
     def step(self, now: float) -> None:
         dt = now - self.last_step
@@ -362,6 +368,12 @@ class BusSim:
                 servos[str(i)]['fault'] = s.fault
             return {'ok': True, 't': now, 'servos': servos, 'packets': self.packets,
                     'crc_errors': self.parser.crc_errors}
+        if op == 'stall':
+            duration = req.get('s')
+            if not isinstance(duration, (int, float)) or not 0.0 < duration <= 5.0:
+                return {'ok': False, 't': now, 'error': f's {duration!r}: expected 0 < s <= 5'}
+            self.stall_until = now + float(duration)
+            return {'ok': True, 't': now}
         servo = self.servos.get(req.get('id'))
         if servo is None:
             return {'ok': False, 't': now, 'error': f'no servo with id {req.get("id")!r}; '
@@ -434,7 +446,10 @@ class PtyBus:
         self.late: list[tuple[float, bytes]] = []     # (due time.monotonic() [s], packet)
 
     def serve_once(self, timeout: float = 0.01) -> None:
-        fds = [self.master] + (self.server.fds() if self.server else [])
+        stalled = self.bus.stall_until - time.monotonic()
+        fds = ([self.master] if stalled <= 0 else []) + (self.server.fds() if self.server else [])
+        if stalled > 0:
+            timeout = min(timeout, stalled)
         if self.late:
             timeout = max(0.0, min(timeout, min(t for t, _ in self.late) - time.monotonic()))
         readable, _, _ = select.select(fds, [], [], timeout)

@@ -30,11 +30,20 @@ def start(tmp_path, *args) -> NodeProcess:
     return NodeProcess(spec, [sys.executable, '-c', CHILD, *args], tmp_path, cwd=tmp_path)
 
 
+def signal_masks(pid: int) -> str:
+    """The SigBlk and SigIgn lines of /proc/PID/status (what a child inherited)."""
+    lines = pathlib.Path(f'/proc/{pid}/status').read_text().splitlines()
+    return '; '.join(x for x in lines if x.startswith(('SigBlk', 'SigIgn')))
+
+
 def test_a_child_logs_to_its_file_makes_its_link_and_ends_on_sigint(tmp_path):
     child = start(tmp_path, '--link', str(tmp_path / 'tty0'))
     assert child.wait_for_link(timeout=30.0)
     assert child.alive()
-    assert child.stop(timeout=30.0) in (0, -signal.SIGINT)
+    # once (beside two busy loops, in the whole suite) the child ignored SIGINT and needed the
+    # SIGTERM: say what it inherited when it happens again
+    masks = f'child {signal_masks(child.pid)}; test process {signal_masks(os.getpid())}'
+    assert child.stop(timeout=30.0) in (0, -signal.SIGINT), masks
     assert not child.alive()
     log = (tmp_path / 'child.log').read_text()
     assert 'child up' in log and 'child stopped' in log
