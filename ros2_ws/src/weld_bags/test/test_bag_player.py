@@ -122,8 +122,10 @@ def test_plays_with_recorded_timing_qos_and_remap(spawn, ros_context, tmp_path):
     got, stamps, _ = _collect(ros_context, '/talk', String,
                               QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                                          durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    # --delay: discovery's time before the first message; beside two busy loops on 2 cores
+    # 1.5 s was once too short (the player published to nobody and ended)
     player = spawn('node:weld_bags/bag_player', bag, '--remap', '/chatter:=/talk',
-                   '--rate', '2.0', '--delay', '1.5')
+                   '--rate', '2.0', '--delay', '5.0')
     ros_context.spin_until(lambda: len(got) >= 10 or not player.alive(), timeout=40.0)
     assert [m.data for m in got] == [f'msg {i}' for i in range(10)], player.output()
     # 0.9 s of bag at rate 2 cannot arrive faster than 0.45 s (load only slows it down)

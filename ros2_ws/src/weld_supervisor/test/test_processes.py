@@ -40,13 +40,25 @@ def test_a_child_logs_to_its_file_makes_its_link_and_ends_on_sigint(tmp_path):
     child = start(tmp_path, '--link', str(tmp_path / 'tty0'))
     assert child.wait_for_link(timeout=30.0)
     assert child.alive()
-    # once (beside two busy loops, in the whole suite) the child ignored SIGINT and needed the
-    # SIGTERM: say what it inherited when it happens again
     masks = f'child {signal_masks(child.pid)}; test process {signal_masks(os.getpid())}'
     assert child.stop(timeout=30.0) in (0, -signal.SIGINT), masks
     assert not child.alive()
     log = (tmp_path / 'child.log').read_text()
     assert 'child up' in log and 'child stopped' in log
+
+
+def test_a_child_of_a_parent_that_ignores_sigint_still_ends_on_sigint(tmp_path):
+    """A stack started in the background of a script (no job control) ignores SIGINT, and an
+    ignored signal survives exec (the suite started that way failed the test above once)."""
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        child = start(tmp_path, '--link', str(tmp_path / 'tty0'))
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert child.wait_for_link(timeout=30.0)
+    masks = signal_masks(child.pid)
+    assert child.stop(timeout=30.0) in (0, -signal.SIGINT), masks
+    assert 'child stopped' in (tmp_path / 'child.log').read_text()
 
 
 def test_a_background_child_runs_nicer_and_so_do_its_threads(tmp_path):

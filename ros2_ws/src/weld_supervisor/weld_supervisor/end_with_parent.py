@@ -4,13 +4,16 @@
 
 Sets PR_SET_PDEATHSIG (SIGTERM) on this process, checks that PARENT_PID is still the parent
 (it may have died before the request was made), and execs COMMAND in place: the same pid, so
-the kernel's promise holds for the node itself. The supervisor runs every node through this
+the kernel's promise holds for the node itself. SIGINT and SIGTERM are set back to their
+defaults first: the stop sequence and the death signal must reach the node whatever the parent
+ignored. The supervisor runs every node through this
 rather than a Popen preexec_fn, which is not safe once the monitor's threads run.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
 
 from weld_node.parent_watch import set_parent_death_signal
@@ -32,6 +35,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f'end_with_parent: parent {parent} is already gone; not starting {argv[2]}',
               file=sys.stderr)
         return EXIT_PARENT_GONE
+    # An ignored signal stays ignored across exec, and a stack started in the background of a
+    # script (no job control) ignores SIGINT: its nodes would then sit out the supervisor's
+    # SIGINT (the ordered stop: driver first, arc off) until the SIGTERM after the stop timeout.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
     os.execv(argv[2], argv[2:])
     return 1   # not reached: execv raises on failure
 
