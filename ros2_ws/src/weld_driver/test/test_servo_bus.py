@@ -93,7 +93,7 @@ def test_a_bus_that_answers_nothing_is_a_silent_reading_without_retries(bus, bus
     assert not r.ok and r.silent and r.attempts == 1 and r.failed_ids == [1, 2, 3]
     assert 'no servo answered' in r.reason
     time.sleep(0.35)
-    r = bus.read_state()                     # the held-up request may be answered first
+    bus.read_state()                         # the held-up request may be answered first
     assert bus.read_state().ok
 
 

@@ -94,7 +94,7 @@ class ControlLoop:
         self._heard = clock()         # [s] when the last read that a servo answered was sent
         self.silent_periods = 0       # periods held because no servo answered
         self.longest_silence = 0.0    # [s] the longest such silence that ended well
-        self._silence = 0.0           # [s] the silence going on now (0 when the bus answers)
+        self._holding = False         # the last period was held on a silent bus
         self.nice = -10
         # not real-time: dynamixel_sdk spins on the port while it waits for a reply, and a
         # spinning real-time thread starves the process that should answer (tried: worse)
@@ -194,23 +194,22 @@ class ControlLoop:
         silence = self.clock() - self._heard
         limit = self.executor.params.watchdog_timeout
         if reading.silent and silence <= limit:
+            bus_fault = ''                        # held, or an e-stop / pending fault decides
             cmd = self.executor.hold(now)
             if cmd is not None:
                 self.silent_periods += 1
-                self._silence, bus_fault = silence, ''
-            else:
-                bus_fault = ''                    # an e-stop or a pending fault decides
-        elif reading.silent or (self._silence and silence > limit and self.executor.busy):
+                self._holding = True
+        elif reading.silent or (self._holding and silence > limit and self.executor.busy):
             # the whole bus quiet for longer than the servos' Bus Watchdog: they may have
             # stopped themselves, and a healthy host would have answered by now
             bus_fault = (f'no servo answered for {silence * 1000:.0f} ms (limit '
                          f'watchdog_timeout {limit * 1000:.0f} ms): {reading.reason or "ok"}')
         if not reading.silent:
-            if self._silence and not bus_fault:
+            if self._holding and not bus_fault:
                 self.longest_silence = max(self.longest_silence, silence)
                 self.log('warn', f'the bus was silent for {silence * 1000:.0f} ms (no servo '
                                  'answered: a busy host); held, then went on')
-            self._heard, self._silence = reading.stamp, 0.0
+            self._heard, self._holding = reading.stamp, False
         if bus_fault and (self.executor.busy or self.torch.snapshot().state != IDLE):
             self.torch.fault(bus_fault)           # arc off before anything else
         if cmd is None:

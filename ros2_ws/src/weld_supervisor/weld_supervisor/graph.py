@@ -27,8 +27,9 @@ BACKGROUND_NODES = ('trajectory_planner', 'anfis_ik', 'seam_detector', 'camera_s
 # few ms), as do the driver's correction thread and camera_sim's frame hand-over. No whole
 # process is raised: with camera_sim (its renderer ~70 % of a core), seam_detector and
 # weld_driver at nice -10, a tracked weld beside two busy loops aborted with no status packet
-# for 81 ms (the kernel workers that carry the servo pty's bytes run at nice 0; suspected,
-# not proven: an untracked weld once aborted the same way without it).
+# for 81 ms. The kernel workers that carry the servo pty's bytes run at nice 0 and were traced
+# waiting up to 65 ms beside the busy loops even without it (weld_driver.control_loop holds a
+# silent bus for that reason).
 LATENCY_NODES = ('seam_detector',)
 # The processes that publish raw camera frames (1.3 MB at 1280x1024) get a Fast DDS profile
 # with a shared-memory segment large enough for a frame (config/fastdds_camera_publisher.xml
