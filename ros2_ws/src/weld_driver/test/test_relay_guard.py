@@ -201,6 +201,45 @@ def test_the_guard_stops_when_its_parent_is_not_the_one_it_started_with(tmp_path
     assert 'relay_guard stopping: parent' in lines[-1]
 
 
+class SignalledBoard(FakeBoard):
+    """A board whose write is hit by a signal, as the parent-death SIGTERM hit the real one's
+    tcdrain after the guard had seen its parent gone: a handler that ran during the write
+    makes it fail as tcdrain does then (EINTR, which Python does not retry)."""
+
+    def __init__(self):
+        super().__init__()
+        self.handled = 0
+
+    def write(self, commands):
+        before = self.handled
+        signal.raise_signal(signal.SIGTERM)
+        if self.handled != before:
+            raise InterruptedError(4, 'Interrupted system call')
+        super().write(commands)
+
+
+def test_a_second_signal_does_not_keep_the_relays_from_opening_on_the_way_out(tmp_path):
+    guard, _, clock, lines, events = make_guard(tmp_path)
+    board = guard.board = SignalledBoard()
+    guard.parent_pid = os.getppid() + 1              # the guard sees its parent gone first
+
+    def handler(signum, frame):                      # main()'s: already stopping, so it returns
+        board.handled += 1
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        guard.run([])
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        guard.client.close()
+        events.close()
+    assert board.written == [(TRIGGER_RELAY, False), (GAS_RELAY, False)], lines
+    assert board.handled == 1                        # delivered once the opening was done
+    assert not any('could not open' in line for line in lines), lines
+    logged = [json.loads(line) for line in (tmp_path / 'events.jsonl').read_text().splitlines()]
+    assert [(e['relay'], e['on'], e['by']) for e in logged] == [(1, False, 'guard'),
+                                                                (2, False, 'guard')]
+
+
 # --- the relay backend's refresh --------------------------------------------------------------
 
 @pytest.fixture

@@ -293,10 +293,22 @@ class Guard:
                 stop_reason.append(str(exc))
         finally:
             try:
-                self.force(f'relay_guard stopping: '
-                           f'{stop_reason[-1] if stop_reason else "error"}')
+                self.force_undisturbed(f'relay_guard stopping: '
+                                       f'{stop_reason[-1] if stop_reason else "error"}')
             except Exception as exc:  # the board itself failed; the caller reports the first
                 self.log(f'relay_guard: could not open the relays on the way out: {exc}')
+
+    def force_undisturbed(self, reason: str) -> None:
+        """force() with the stop signals held back until it is done. A second signal (the
+        parent-death SIGTERM after the guard saw its parent gone, say) interrupted the board's
+        tcdrain, which Python does not retry: the opening went out, but the guard reported
+        that it could not open the relays and recorded nothing."""
+        stops = {signal.SIGTERM, signal.SIGINT, signal.SIGHUP}
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, stops)
+        try:
+            self.force(reason)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -362,7 +374,7 @@ def main(argv: list[str] | None = None) -> int:
               f'parent-death signal {"set" if pdeath else "unavailable"}', flush=True)
         guard.run(stop_reason)
     except GuardStop as exc:                    # a signal during start-up
-        guard.force(f'relay_guard stopping: {exc}')
+        guard.force_undisturbed(f'relay_guard stopping: {exc}')
     except Exception as exc:  # the board went away (USB unplugged): say so, exit non-zero
         print(f'relay_guard: {type(exc).__name__}: {exc}', file=sys.stderr, flush=True)
         code = 1
