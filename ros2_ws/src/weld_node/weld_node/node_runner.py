@@ -21,7 +21,8 @@ import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -130,6 +131,20 @@ def help_text(node_class: type, table: ParameterTable, usage_args: str = '') -> 
 _SPINNING_THREAD: int | None = None     # native id of run_node's executor thread
 
 
+def new_executor():
+    """The executor of every node process and of the entry script's monitor: rclpy's
+    EventsExecutor (C++, in rclpy since jazzy, still under ``experimental``).
+
+    rclpy's SingleThreadedExecutor rebuilds its wait set in Python for every callback: 11 % of
+    a core to take 200 messages a second (JointState, 9 subscriptions, a timer), the
+    MultiThreadedExecutor 100 % for 340 a second; the EventsExecutor 1.5 % for the same 200.
+    Its callbacks run in the thread that spins, as before. Spin it with ``spin_once`` in a loop
+    (run_node does): its ``spin()`` (rclpy 7.1) does not return after a SIGINT shut the context
+    down, it loops at 95 % of a core.
+    """
+    return EventsExecutor()
+
+
 def spinning_thread() -> int | None:
     """The native id of the thread in which run_node spins this process's node, None when the
     node is not run by run_node (a test's executor, someone else's: never to be changed)."""
@@ -177,7 +192,7 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
     code = EXIT_OK
     try:
         node = node_class(**(node_kwargs or {}))
-        executor = SingleThreadedExecutor()
+        executor = new_executor()
         executor.add_node(node)
         # Everything made so far (modules, tables, the node) lives as long as the process:
         # out of the cyclic collector's way, a full collection no longer walks it while holding
@@ -187,17 +202,14 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
         _SPINNING_THREAD = threading.get_native_id()
         # Started by weld_stack.py: end when it is gone, should its SIGTERM not have come.
         parent = parent_watch.expected_parent()
-        if finished is None and parent is None:
-            executor.spin()
-        else:
-            while context.ok() and not (finished is not None and finished(node)):
-                if parent_watch.parent_gone(parent):
-                    node.get_logger().error(f'the entry script (pid {parent}) is gone: '
-                                            'shutting down')
-                    if parent_gone is not None:
-                        parent_gone(node)
-                    break
-                executor.spin_once(timeout_sec=parent_watch.WATCH_PERIOD)
+        while context.ok() and not (finished is not None and finished(node)):
+            if parent is not None and parent_watch.parent_gone(parent):
+                node.get_logger().error(f'the entry script (pid {parent}) is gone: '
+                                        'shutting down')
+                if parent_gone is not None:
+                    parent_gone(node)
+                break
+            executor.spin_once(timeout_sec=parent_watch.WATCH_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (InvalidParameterValueException, InvalidParameterTypeException,

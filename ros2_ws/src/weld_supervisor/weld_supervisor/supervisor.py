@@ -12,8 +12,9 @@ import threading
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from weld_msgs.msg import ExecutionState, SeamPath
+from weld_node.node_runner import new_executor
 
 from weld_supervisor.monitor import Monitor
 from weld_supervisor.options import StackOptions
@@ -231,7 +232,7 @@ class Supervisor:
         signal.signal(signal.SIGTERM, self._on_signal)
         rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         monitor = Monitor(self.records, tracking=self.options.tracking)
-        executor = MultiThreadedExecutor(num_threads=2)
+        executor = new_executor()
         executor.add_node(monitor)
         stopping = threading.Event()
         spinner = threading.Thread(target=self._spin, args=(executor, stopping), daemon=True)
