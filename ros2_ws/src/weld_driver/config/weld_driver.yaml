@@ -15,7 +15,7 @@ weld_driver:
     control_rate_hz: 200.0      # [Hz] >= 100
     publish_rate_hz: 50.0       # [Hz] /joint_states, /weld/tcp_pose
     following_error_limit: 0.1  # [rad] abort (arc off) above this
-    watchdog_timeout: 0.1       # [s] control loop stall -> arc off, abort; also the servos' bus watchdog
+    watchdog_timeout: 0.2       # [s] control loop stall -> arc off, abort; also the servos' bus watchdog
     preflow_time: 0.3           # [s] gas before the arc
     postflow_time: 0.5          # [s] gas after the arc
     start_tolerance: 0.02       # [rad] farther than this from the first point: approach move first

@@ -23,7 +23,7 @@ T0 = 1000.0   # [s] the fake clock's start
 # --- GuardCore: pure, fake clock ------------------------------------------------------------
 
 def test_only_changes_reach_the_board_but_every_command_is_a_refresh():
-    core = rg.GuardCore(0.1)
+    core = rg.GuardCore(0.2)
     assert core.on_commands([(GAS_RELAY, True)], T0) == [(GAS_RELAY, True)]
     assert core.on_commands([(GAS_RELAY, True)], T0 + 0.02) == []     # a refresh
     assert core.last_command == T0 + 0.02
@@ -33,16 +33,16 @@ def test_only_changes_reach_the_board_but_every_command_is_a_refresh():
 
 
 def test_a_closed_relay_without_refresh_is_forced_open_after_the_timeout():
-    core = rg.GuardCore(0.1)
+    core = rg.GuardCore(0.2)
     core.on_commands([(GAS_RELAY, True), (TRIGGER_RELAY, True)], T0)
-    assert core.deadline() == pytest.approx(T0 + 0.1)
-    assert core.expired(T0 + 0.099) == ''
+    assert core.deadline() == pytest.approx(T0 + 0.2)
+    assert core.expired(T0 + 0.199) == ''
     core.on_commands([(TRIGGER_RELAY, True)], T0 + 0.05)                  # refreshed in time
-    assert core.expired(T0 + 0.149) == ''
-    reason = core.expired(T0 + 0.16)
-    assert 'no command from the driver for 110 ms' in reason and 'timeout 100 ms' in reason
+    assert core.expired(T0 + 0.249) == ''
+    reason = core.expired(T0 + 0.26)
+    assert 'no command from the driver for 210 ms' in reason and 'timeout 200 ms' in reason
     assert 'relay(s) 1,2 closed' in reason
-    commands = core.force_open(reason, T0 + 0.16)
+    commands = core.force_open(reason, T0 + 0.26)
     assert commands == [(TRIGGER_RELAY, False), (GAS_RELAY, False)]      # trigger first
     assert not core.any_closed() and core.deadline() is None
     assert core.forced[-1].closed == [TRIGGER_RELAY, GAS_RELAY]
@@ -50,7 +50,7 @@ def test_a_closed_relay_without_refresh_is_forced_open_after_the_timeout():
 
 
 def test_no_timeout_while_every_relay_is_open():
-    core = rg.GuardCore(0.1)
+    core = rg.GuardCore(0.2)
     core.on_commands([(TRIGGER_RELAY, False), (GAS_RELAY, False)], T0)
     assert core.deadline() is None and core.expired(T0 + 3600.0) == ''
     core.on_commands([(GAS_RELAY, True)], T0 + 10.0)
@@ -59,19 +59,19 @@ def test_no_timeout_while_every_relay_is_open():
 
 
 def test_forcing_opens_relays_the_guard_believed_open_too():
-    core = rg.GuardCore(0.1)
+    core = rg.GuardCore(0.2)
     assert core.force_open('start-up', T0) == [(TRIGGER_RELAY, False), (GAS_RELAY, False)]
     assert core.forced[-1].closed == []
 
 
 def test_a_driver_that_closes_again_after_a_forced_opening_is_counted():
-    core = rg.GuardCore(0.1)
+    core = rg.GuardCore(0.2)
     core.on_commands([(GAS_RELAY, True), (TRIGGER_RELAY, True)], T0)
-    core.force_open(core.expired(T0 + 0.11), T0 + 0.11)
-    assert core.on_commands([(GAS_RELAY, True)], T0 + 0.2) == [(GAS_RELAY, True)]
+    core.force_open(core.expired(T0 + 0.21), T0 + 0.21)
+    assert core.on_commands([(GAS_RELAY, True)], T0 + 0.3) == [(GAS_RELAY, True)]
     assert core.reclosed_after_force == 1
-    core.on_commands([(TRIGGER_RELAY, False)], T0 + 0.21)                 # the driver's own open
-    core.on_commands([(TRIGGER_RELAY, True)], T0 + 0.3)
+    core.on_commands([(TRIGGER_RELAY, False)], T0 + 0.31)                 # the driver's own open
+    core.on_commands([(TRIGGER_RELAY, True)], T0 + 0.4)
     assert core.reclosed_after_force == 1
 
 
@@ -115,7 +115,7 @@ def make_guard(tmp_path):
     board, clock, lines = FakeBoard(), FakeClock(), []
     client = rg.ClientPty(str(tmp_path / 'ttyTORCH0'))
     events = open(tmp_path / 'events.jsonl', 'w')
-    guard = rg.Guard(board, client, rg.GuardCore(0.1), log=lines.append, events=events,
+    guard = rg.Guard(board, client, rg.GuardCore(0.2), log=lines.append, events=events,
                      clock=clock)
     return guard, board, clock, lines, events
 
@@ -158,13 +158,13 @@ def test_the_guard_opens_on_a_missing_refresh_by_its_clock(tmp_path):
         assert board.written == [(TRIGGER_RELAY, True)]
         os.write(fd, torch.relay_command(TRIGGER_RELAY, True))    # refresh at +50 ms
         guard.step(max_wait=1.0)
-        clock.t += 0.099
+        clock.t += 0.199
         guard.step(max_wait=0.0)
         assert board.written == [(TRIGGER_RELAY, True)]
         clock.t += 0.002
         guard.step(max_wait=0.0)
         assert board.written[1:] == [(TRIGGER_RELAY, False), (GAS_RELAY, False)]
-        assert 'no command from the driver for 101 ms' in lines[-1]
+        assert 'no command from the driver for 201 ms' in lines[-1]
     finally:
         os.close(fd)
         guard.client.close()
@@ -366,7 +366,7 @@ def test_kill_9_of_the_client_opens_the_relays_at_once(spawn, welder, tmp_path):
 
 
 def test_a_stalled_client_loses_the_arc_after_the_timeout(spawn, welder, tmp_path):
-    guard, link = start_guard(spawn, welder, tmp_path, '--timeout', '0.08')
+    guard, link = start_guard(spawn, welder, tmp_path, '--timeout', '0.15')
     client = light_the_arc(spawn, welder, link)
     os.kill(client.popen.pid, signal.SIGSTOP)
     try:

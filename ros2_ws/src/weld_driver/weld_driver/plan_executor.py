@@ -242,7 +242,8 @@ class ExecutorParams:
     hold_on_fault: hold position after a fault (False: torque off)."""
 
     following_error_limit: float = 0.1
-    watchdog_timeout: float = 0.1
+    # [s] above the 100 ms a shared VM takes a busy vCPU away for (see torch.RELAY_REFRESH_TIMEOUT)
+    watchdog_timeout: float = 0.2
     # [s] the most the plan time advances in one control period. A period that comes late (a
     # busy host) resumes the plan where it was instead of skipping ahead: the set point never
     # jumps by more than this much of the plan (the arm slows for the stall; nothing else

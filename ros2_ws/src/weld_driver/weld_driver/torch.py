@@ -42,10 +42,13 @@ TRIGGER_RELAY = 1
 GAS_RELAY = 2
 RELAY_BAUD = 9600
 RELAY_REFRESH_PERIOD = 0.02    # [s] a closed relay's command is re-sent this often
-# [s] relay_guard opens every relay after this long unrefreshed: 3 refresh periods of slack
-# (a 78 ms gap was seen on the shared 2-core host with 60 ms), and a stalled driver still loses
-# its arc within 100 ms
-RELAY_REFRESH_TIMEOUT = 0.08
+# [s] relay_guard opens every relay after this long unrefreshed. A shared VM takes a busy vCPU
+# away for 100 ms at a time (steal time: measured 0.55 times a second per busy vCPU, each
+# 100-101 ms, by a real-time thread that sleeps 1 ms; none on an idle host), and the thread
+# that was on it stops that long: with 80 ms the guard opened a healthy weld's arc. 150 ms
+# rides through one such stop with the refresh period to spare; a stalled driver still loses
+# its arc within 170 ms
+RELAY_REFRESH_TIMEOUT = 0.15
 
 
 def relay_command(relay: int, on: bool) -> bytes:
