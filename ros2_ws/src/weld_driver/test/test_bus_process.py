@@ -172,3 +172,21 @@ def test_estop_over_the_pipe_is_arc_off_at_once(client, make_plan):
     assert client.bus.send('estop', False)
     assert client.wait(lambda s: s.state == ex.IDLE)
     assert np.isfinite(client.state().positions).all()
+
+
+def test_a_bus_gone_at_shutdown_is_said_and_the_process_still_ends_cleanly(client, make_plan):
+    """The servos' adapter is gone (the simulator killed) mid-weld: the arc goes off on the
+    port's error, which the fault names (before, the SDK's port stayed marked in use after the
+    exception: every later transaction said "Port is in use!"); the stop's torque off cannot
+    reach the servos, which is logged, and the bus process still closes its ports and says it
+    stopped (before, when the torque off raised: a traceback, no 'stopped')."""
+    client.weld_until_arc(make_plan)
+    client.sim.proc.popen.kill()
+    assert wait(lambda: not client.welder.control(op='state')['arc_on'], 10.0), client.logs
+    client.bus.stop(torque_off=True)
+    assert client.bus.stopped.is_set(), client.logs
+    assert not client.bus.alive()
+    assert any(lvl == 'error' and 'torque off at shutdown failed' in text
+               for lvl, text in client.logs), client.logs
+    assert client.welder.control(op='state')['relays'] == {'1': False, '2': False}
+    assert not any('Port is in use' in text for _, text in client.logs), client.logs

@@ -360,13 +360,18 @@ class BusProcess:
     def shutdown(self) -> None:
         """Arc off first (trigger, then gas), then the loop, then torque (or hold)."""
         self.torch.off()
-        if self.loop is not None:
-            if self.executor.estop_active:
-                time.sleep(0.05)                  # a few periods holding under the e-stop
-            self.loop.stop(torque_off=self._torque_off)
-        self.torch.close()
-        self.bus.close()
-        self.send('stopped')
+        try:
+            if self.loop is not None:
+                if self.executor.estop_active:
+                    time.sleep(0.05)              # a few periods holding under the e-stop
+                failed = self.loop.stop(torque_off=self._torque_off)
+                if failed:
+                    self.log('error', f'torque off at shutdown failed (the arc is off; the '
+                                      f'servos keep what they last had): {failed}')
+        finally:
+            self.torch.close()
+            self.bus.close()
+            self.send('stopped')
 
 
 def bus_main(conn, config: BusConfig) -> None:

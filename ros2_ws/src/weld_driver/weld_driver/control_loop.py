@@ -264,16 +264,22 @@ class ControlLoop:
         with self._lock:
             return np.array(self._starts)
 
-    def stop(self, torque_off: bool = True) -> None:
+    def stop(self, torque_off: bool = True) -> str:
         """Shutdown: arc off first (trigger, then gas), stop the thread, then torque off or
-        hold the last goal (the servos keep their goal while powered)."""
+        hold the last goal (the servos keep their goal while powered). Returns '' or why the
+        torque off did not reach the servos (the bus is gone: the arc is off all the same)."""
         self.torch.off()
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
-        if torque_off and self.bus.is_open:
-            self.bus.set_torque(False)
-            self.torque_on = False
+        if not (torque_off and self.bus.is_open):
+            return ''
+        try:
+            res = self.bus.set_torque(False)
+        except Exception as exc:  # the port itself failed (an adapter unplugged, a pty gone)
+            return f'{type(exc).__name__}: {exc}'
+        self.torque_on = False
+        return '' if res.ok else res.reason
 
     @property
     def torch_in_fault(self) -> bool:

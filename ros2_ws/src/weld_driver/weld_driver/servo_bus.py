@@ -110,14 +110,38 @@ class LatencyPortHandler(sdk.PortHandler):
         """What has arrived, waiting in select() (not spinning) until bytes come, at most to
         the packet timeout: the SDK's rxPacket polls this in a loop, and a real-time thread
         that spins in it would starve the rest of the host (and the software bus)."""
-        data = self.ser.read(length)
-        if not data and self.is_open_for_wait():
-            remaining = (self.packet_start_time + self.packet_timeout - self.getCurrentTime())
-            if remaining > 0:
-                select.select([self.ser.fileno()], [], [], min(remaining, 50.0) / 1000.0)
-                data = self.ser.read(length)
+        try:
+            data = self.ser.read(length)
+            if not data and self.is_open_for_wait():
+                remaining = (self.packet_start_time + self.packet_timeout
+                             - self.getCurrentTime())
+                if remaining > 0:
+                    select.select([self.ser.fileno()], [], [], min(remaining, 50.0) / 1000.0)
+                    data = self.ser.read(length)
+        except Exception:
+            self.is_using = False     # see writePort
+            raise
         self.received += len(data)
         return data
+
+    def writePort(self, packet):  # noqa: N802 (SDK name)
+        """The SDK's, but a port error also ends the transaction. The SDK marks the port in
+        use when it sends a packet and clears that when the reply is taken; an exception in
+        between (an adapter unplugged, EIO) left it marked, and every later transaction,
+        torque off at shutdown included, failed with "Port is in use!" instead of the error."""
+        try:
+            return super().writePort(packet)
+        except Exception:
+            self.is_using = False
+            raise
+
+    def clearPort(self):  # noqa: N802 (SDK name)
+        """The SDK's (before every packet, with the port marked in use), as writePort."""
+        try:
+            return super().clearPort()
+        except Exception:
+            self.is_using = False
+            raise
 
     def is_open_for_wait(self) -> bool:
         return self.ser is not None and self.ser.is_open and self.packet_timeout > 0
