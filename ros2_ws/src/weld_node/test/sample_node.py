@@ -1,11 +1,18 @@
 """A small node for the run_node tests: a table, a parameter with choices, a cleanup hook.
 
-    python sample_node.py [--fail-config] [--ros-args ...]
+    python sample_node.py [--fail-config] [--late-publish] [--ros-args ...]
+
+--late-publish: a timer callback sends its own process SIGTERM, waits until the signal has shut
+the context down, and publishes then (what a callback that was already queued does).
 """
 
+import os
+import signal
 import sys
+import time
 
 from rclpy.node import Node
+from std_msgs.msg import Empty
 from weld_node.node_runner import declare_parameters, run_node
 from weld_node.parameters import ParameterTable, boolean, double, integer, string, string_array
 
@@ -29,12 +36,22 @@ class SampleNode(Node):
 
     PARAMETERS = SAMPLE
 
-    def __init__(self, fail: bool = False, **kwargs):
+    def __init__(self, fail: bool = False, late_publish: bool = False, **kwargs):
         super().__init__('sample_node', **kwargs)
         self.values = declare_parameters(self, self.PARAMETERS)
         if fail:
             raise ConfigError('the sample is configured to fail')
         print(f'values {self.values}', flush=True)
+        if late_publish:
+            self.pub = self.create_publisher(Empty, 'sample_ticks', 10)
+            self.create_timer(0.2, self._late_publish)
+
+    def _late_publish(self) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        deadline = time.monotonic() + 5.0
+        while self.context.ok() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        self.pub.publish(Empty())
 
 
 def cleanup(node: SampleNode) -> None:
@@ -42,7 +59,7 @@ def cleanup(node: SampleNode) -> None:
 
 
 if __name__ == '__main__':
-    fail = '--fail-config' in sys.argv
-    argv = [a for a in sys.argv if a != '--fail-config']
-    sys.exit(run_node(SampleNode, argv, node_kwargs={'fail': fail}, fatal_errors=(ConfigError,),
-                      fatal_code=1, cleanup=cleanup))
+    flags = {'--fail-config': 'fail', '--late-publish': 'late_publish'}
+    argv = [a for a in sys.argv if a not in flags]
+    sys.exit(run_node(SampleNode, argv, node_kwargs={v: k in sys.argv for k, v in flags.items()},
+                      fatal_errors=(ConfigError,), fatal_code=1, cleanup=cleanup))

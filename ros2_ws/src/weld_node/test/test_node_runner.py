@@ -118,3 +118,13 @@ def test_a_signal_ends_the_node_cleanly(sig, tmp_path):
     text = log.read_text()
     assert "'speed': 0.01" in text and "'dwell': 2.0" in text and 'cleanup ran' in text
     assert "ignoring parameters this node does not have: 'travel_sped'" in text
+
+
+def test_a_callback_that_publishes_after_the_stop_signal_is_not_a_failure():
+    """The EventsExecutor still runs a callback that was queued when a signal shut the context
+    down; its publish then fails ("context is invalid"). That is an ordinary stop (exit 0, no
+    traceback), not a bug of the node (before: exit 1 with a traceback, once in 12 stops of a
+    node that published every 0.5 ms; this node makes it happen every time)."""
+    out = run('--late-publish')
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert 'Traceback' not in out.stderr and 'cleanup ran' in out.stdout, out.stderr

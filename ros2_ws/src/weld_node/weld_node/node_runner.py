@@ -145,6 +145,11 @@ def new_executor():
     return EventsExecutor()
 
 
+def _after_shutdown(exc: Exception) -> bool:
+    """The error of a publish (or log) made after the context was shut down."""
+    return 'context is invalid' in str(exc)
+
+
 def spinning_thread() -> int | None:
     """The native id of the thread in which run_node spins this process's node, None when the
     node is not run by run_node (a test's executor, someone else's: never to be changed)."""
@@ -219,9 +224,12 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
     except fatal as exc:
         print(f'{name}: {exc}', file=sys.stderr)
         code = fatal_code
-    except Exception:           # a bug: say where, and still shut down cleanly
-        traceback.print_exc()
-        code = EXIT_FAILED
+    except Exception as exc:
+        if context.ok() or not _after_shutdown(exc):   # a bug: say where, still shut down
+            traceback.print_exc()
+            code = EXIT_FAILED
+        # else the EventsExecutor ran a callback already queued when a signal shut the
+        # context down, and its publish found the context gone: the ordinary end of a stop
     finally:
         if node is not None:
             try:
