@@ -154,7 +154,8 @@ def test_in_process_refusals_are_logged_once_and_nothing_is_published(ros_contex
         assert len(warnings) == 2, log.lines
         assert 'point 161 (0.3610, 0.0000, 0.0150) m: outside the trained volume' in warnings[0]
         assert "frame 'camera_optical_frame'" in warnings[1]
-        assert node._counts == {'seams': 4, 'published': 0, 'refused': 3, 'not_found': 1}
+        assert node._counts == {'seams': 4, 'published': 0, 'refused': 3, 'not_found': 1,
+                                'while_executing': 0}
         assert not ros_context.spin_until(lambda: bool(got), 0.5)
         # An accepted seam is published, and a later refusal is logged again.
         node._on_seam(seam_message([(0.20, 0.0, 0.0), (0.21, 0.0, 0.0)], stamp_sec=7))
@@ -165,3 +166,41 @@ def test_in_process_refusals_are_logged_once_and_nothing_is_published(ros_contex
     finally:
         ros_context.executor.remove_node(node)
         node.destroy_node()
+
+
+@pytest.mark.e2e
+def test_no_seam_is_solved_while_a_weld_executes(spawn, ros_context):
+    """The driver never switches plans mid-weld: a seam that comes while it executes is counted
+    (/diagnostics while_executing), not solved; the first seam after the weld is."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from weld_msgs.msg import ExecutionState, JointPath, SeamPath
+    from weld_msgs.qos import DIAGNOSTICS, EXECUTION_STATE, JOINT_PATH, SEAM_PATH, qos_for
+
+    arm = load_arm()
+    node = spawn('node:weld_anfis/anfis_ik', '--ros-args', '--params-file', PARAMS,
+                 '-p', 'refine_steps:=0')
+    got, diags = [], []
+    ros_context.node.create_subscription(JointPath, JOINT_PATH, got.append, qos_for(JOINT_PATH))
+    ros_context.node.create_subscription(DiagnosticArray, DIAGNOSTICS, diags.append,
+                                         qos_for(DIAGNOSTICS))
+    seams = ros_context.node.create_publisher(SeamPath, SEAM_PATH, qos_for(SEAM_PATH))
+    states = ros_context.node.create_publisher(ExecutionState, EXECUTION_STATE,
+                                               qos_for(EXECUTION_STATE))
+    assert ros_context.spin_until(lambda: seams.get_subscription_count() > 0
+                                  and states.get_subscription_count() > 0, 60), node.output()
+
+    def counted(key):
+        return max([int(kv.value) for d in diags for s in d.status for kv in s.values
+                    if kv.key == key] or [0])
+
+    states.publish(ExecutionState(state=ExecutionState.STATE_EXECUTING))
+    assert ros_context.spin_until(lambda: 'a weld executes' in node.output(), 30), node.output()
+    line = [(0.20, -0.05, arm.plate_surface_z), (0.28, 0.05, arm.plate_surface_z)]
+    seams.publish(seam_message(line, stamp_sec=10))
+    assert ros_context.spin_until(lambda: counted('while_executing') >= 1, 30), node.output()
+    assert not got and counted('published') == 0
+    states.publish(ExecutionState(state=ExecutionState.STATE_DONE))
+    assert ros_context.spin_until(lambda: 'the weld has ended' in node.output(), 30)
+    seams.publish(seam_message(line, stamp_sec=11))
+    assert ros_context.spin_until(lambda: bool(got), 30), node.output()
+    assert got[-1].header.stamp.sec == 11

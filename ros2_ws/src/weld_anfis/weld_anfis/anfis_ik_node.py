@@ -5,10 +5,15 @@ file), solved by the trained ANFIS and refine_steps damped-least-squares steps, 
 with the SeamPath's stamp (so latency camera frame -> joint path can be measured downstream). A
 seam with any point outside the trained volume, the reach or the joint limits, or whose error
 exceeds max_position_error, is refused: nothing is published, the reason (with coordinates) is
-logged once per kind of refusal and shown on /diagnostics.
+logged once per kind of refusal and shown on /diagnostics. While the driver executes a weld
+(/weld/execution_state EXECUTING) seams are counted but not solved: the driver never switches
+plans mid-weld, so every plan made then was thrown away (69 per tracked weld, each 2,300-2,900
+points through IK, the planner and the driver's deserialisation); the first seam after the weld
+is solved as before.
 
-Topics: subscribes /weld/seam_path (weld_msgs/SeamPath); publishes /weld/joint_path
-(weld_msgs/JointPath), /diagnostics (diagnostic_msgs/DiagnosticArray).
+Topics: subscribes /weld/seam_path (weld_msgs/SeamPath), /weld/execution_state
+(weld_msgs/ExecutionState); publishes /weld/joint_path (weld_msgs/JointPath), /diagnostics
+(diagnostic_msgs/DiagnosticArray).
 
     anfis_ik --ros-args --params-file config/anfis_ik.yaml -p refine_steps:=0
 """
@@ -31,8 +36,8 @@ from weld_anfis.ik_model import AnfisIK, IKModel, Volume, default_model_file, so
 from weld_anfis.node_parameters import ANFIS_IK
 from weld_geometry.arm_model import load_arm
 from weld_geometry.errors import GeometryError
-from weld_msgs.msg import JointPath, SeamPath
-from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, SEAM_PATH, qos_for
+from weld_msgs.msg import ExecutionState, JointPath, SeamPath
+from weld_msgs.qos import DIAGNOSTICS, EXECUTION_STATE, JOINT_PATH, SEAM_PATH, qos_for
 
 #: The frame seam points and targets are in.
 BASE_FRAME = 'base_link'
@@ -56,12 +61,16 @@ class AnfisIkNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_for(DIAGNOSTICS))
         self.sub = self.create_subscription(SeamPath, SEAM_PATH, self._on_seam,
                                             qos_for(SEAM_PATH))
+        self._executing = False
+        self.create_subscription(ExecutionState, EXECUTION_STATE, self._on_execution_state,
+                                 qos_for(EXECUTION_STATE))
         self.create_timer(1.0, self._publish_diagnostics)
         # One weld, one owner: only seams of this node's run are solved.
         self._runs = RunFilter(values['run_id'], f'SeamPath on {SEAM_PATH}',
                                self.get_logger().warning)
         self._logged: set[str] = set()
-        self._counts = {'seams': 0, 'published': 0, 'refused': 0, 'not_found': 0}
+        self._counts = {'seams': 0, 'published': 0, 'refused': 0, 'not_found': 0,
+                        'while_executing': 0}
         self._last = {'level': DiagnosticStatus.OK, 'message': 'waiting for a seam',
                       'points': 0, 'max_error_m': float('nan'), 'solve_ms': float('nan')}
         work = Volume.from_arm(arm)
@@ -84,11 +93,22 @@ class AnfisIkNode(Node):
             else:
                 self.get_logger().info(text)
 
+    def _on_execution_state(self, msg: ExecutionState) -> None:
+        executing = msg.state == ExecutionState.STATE_EXECUTING
+        if executing != self._executing:
+            self.get_logger().info('a weld executes: seams are not solved until it ends (the '
+                                   'driver never switches plans mid-weld)' if executing else
+                                   'the weld has ended: the next seam is solved')
+        self._executing = executing
+
     def _on_seam(self, msg: SeamPath) -> None:
         started = time.perf_counter()
         if not self._runs.accept(msg.run_id):
             return
         self._counts['seams'] += 1
+        if self._executing:
+            self._counts['while_executing'] += 1
+            return
         if not msg.found:
             self._counts['not_found'] += 1
             self._last.update(level=DiagnosticStatus.OK, message=f'no seam: {msg.reason}')
