@@ -228,3 +228,22 @@ def welder(spawn, tmp_path):
 def arm():
     from weld_geometry.arm_model import load_arm
     return load_arm()
+
+
+def _check_travel_speed(summary: dict) -> None:
+    """A whole-stack weld's summary: the torch travelled at the planned speed, or slower only
+    by time its plan clock stood still. A host that takes a CPU away (this shared VM: 100 ms
+    at a time, 0.5-1 times a second when busy) holds the plan for that long (the clock stops,
+    nothing skips ahead), so the average speed drops and the arc time grows by the same time
+    (measured: 18.0 of 20 mm/s, arc 10.6 s of 9.6 planned). Never faster, never a shorter arc;
+    and a wrong unit (2x, 0.5x) still fails."""
+    planned, achieved = summary['planned_travel_speed_mm_s'], summary['achieved_travel_speed_mm_s']
+    assert 0.75 * planned < achieved < 1.03 * planned, summary
+    assert summary['arc_on_s'] > 0.97 * summary['planned_arc_on_s'], summary
+
+
+@pytest.fixture
+def check_travel_speed():
+    """The rule of _check_travel_speed, for the end-to-end tests (a fixture: the suite imports
+    test files in importlib mode, so a helper module beside them would not be importable)."""
+    return _check_travel_speed

@@ -57,7 +57,7 @@ def test_every_welded_bag_is_bundled():
 
 @pytest.mark.parametrize('bag', [b for b in bundled_bags() if b.stem in WELDED],
                          ids=lambda b: b.stem)
-def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path):
+def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path, check_travel_speed):
     record = ['--record', tmp_path / 'run.mcap'] if bag.stem == 'horizontal' else []
     result = run_stack('--bag', bag, '--report', tmp_path, *FAST, *record)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
@@ -66,8 +66,7 @@ def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path):
     assert summary['arc_on_s'] > 0.5 * summary['planned_arc_on_s']
     assert summary['executed_rms_mm'] < 0.5, summary
     assert summary['executed_max_mm'] < 1.5, summary
-    assert summary['achieved_travel_speed_mm_s'] == pytest.approx(
-        summary['planned_travel_speed_mm_s'], rel=0.03)
+    check_travel_speed(summary)
     assert (tmp_path / 'report.png').stat().st_size > 10_000
     assert_all_stopped(result.stdout)
     if record:

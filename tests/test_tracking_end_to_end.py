@@ -17,7 +17,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.e2e
 
 
-def test_a_drifting_seam_is_followed_and_the_first_plan_would_have_missed_it(tmp_path):
+def test_a_drifting_seam_is_followed_and_the_first_plan_would_have_missed_it(
+        tmp_path, check_travel_speed):
     # 20 mm/s: 170 mm in 8.5 s of arc; the seam's end drifts about 1 mm by then.
     result = subprocess.run([sys.executable, str(ROOT / 'weld_stack.py'), '--scenario',
                              'drift_3mm_gap', '--travel-speed', '0.02', '--report', tmp_path,
@@ -36,7 +37,8 @@ def test_a_drifting_seam_is_followed_and_the_first_plan_would_have_missed_it(tmp
     assert summary['executed_max_mm'] < 1.2, summary
     assert tracking['first_plan_max_mm'] > summary['seam_moved_mm'] * 0.8, summary
     assert tracking['first_plan_rms_mm'] > 1.5 * summary['executed_rms_mm'], summary
-    assert summary['achieved_travel_speed_mm_s'] == pytest.approx(20.0, rel=0.03)
+    assert summary['planned_travel_speed_mm_s'] == pytest.approx(20.0)
+    check_travel_speed(summary)
     lines = (tmp_path / 'corrections.jsonl').read_text().splitlines()
     assert len(lines) == tracking['corrections_accepted'] + tracking['corrections_refused']
     assert 'without tracking' in result.stdout and 'seam moved' in result.stdout
