@@ -52,19 +52,30 @@ def test_help_answers():
     assert '/weld/joint_path' in out.stdout
 
 
-@pytest.mark.e2e
-def test_seam_in_joint_path_out(spawn, ros_context):
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from weld_msgs.msg import JointPath, SeamPath
-    from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, SEAM_PATH, qos_for
+def start_anfis_ik(spawn, ros_context, refine_steps: int):
+    """anfis_ik as a process and what it publishes, collected: (process, JointPath messages,
+    DiagnosticArray messages)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from weld_msgs.msg import JointPath
+    from weld_msgs.qos import DIAGNOSTICS, JOINT_PATH, qos_for
 
-    arm = load_arm()
     node = spawn('node:weld_anfis/anfis_ik', '--ros-args', '--params-file', PARAMS,
-                 '-p', 'refine_steps:=1')
+                 '-p', f'refine_steps:={refine_steps}')
     got, diags = [], []
     ros_context.node.create_subscription(JointPath, JOINT_PATH, got.append, qos_for(JOINT_PATH))
     ros_context.node.create_subscription(DiagnosticArray, DIAGNOSTICS, diags.append,
                                          qos_for(DIAGNOSTICS))
+    return node, got, diags
+
+
+@pytest.mark.e2e
+def test_seam_in_joint_path_out(spawn, ros_context):
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from weld_msgs.msg import SeamPath
+    from weld_msgs.qos import SEAM_PATH, qos_for
+
+    arm = load_arm()
+    node, got, diags = start_anfis_ik(spawn, ros_context, refine_steps=1)
     pub = ros_context.node.create_publisher(SeamPath, SEAM_PATH, qos_for(SEAM_PATH))
     assert ros_context.spin_until(lambda: pub.get_subscription_count() > 0, 60), node.output()
 
@@ -172,17 +183,11 @@ def test_in_process_refusals_are_logged_once_and_nothing_is_published(ros_contex
 def test_no_seam_is_solved_while_a_weld_executes(spawn, ros_context):
     """The driver never switches plans mid-weld: a seam that comes while it executes is counted
     (/diagnostics while_executing), not solved; the first seam after the weld is."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from weld_msgs.msg import ExecutionState, JointPath, SeamPath
-    from weld_msgs.qos import DIAGNOSTICS, EXECUTION_STATE, JOINT_PATH, SEAM_PATH, qos_for
+    from weld_msgs.msg import ExecutionState, SeamPath
+    from weld_msgs.qos import EXECUTION_STATE, SEAM_PATH, qos_for
 
     arm = load_arm()
-    node = spawn('node:weld_anfis/anfis_ik', '--ros-args', '--params-file', PARAMS,
-                 '-p', 'refine_steps:=0')
-    got, diags = [], []
-    ros_context.node.create_subscription(JointPath, JOINT_PATH, got.append, qos_for(JOINT_PATH))
-    ros_context.node.create_subscription(DiagnosticArray, DIAGNOSTICS, diags.append,
-                                         qos_for(DIAGNOSTICS))
+    node, got, diags = start_anfis_ik(spawn, ros_context, refine_steps=0)
     seams = ros_context.node.create_publisher(SeamPath, SEAM_PATH, qos_for(SEAM_PATH))
     states = ros_context.node.create_publisher(ExecutionState, EXECUTION_STATE,
                                                qos_for(EXECUTION_STATE))

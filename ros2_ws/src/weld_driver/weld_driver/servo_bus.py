@@ -32,6 +32,7 @@ default) before handing them over. Set it to 1 ms on real hardware
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import select
@@ -110,7 +111,7 @@ class LatencyPortHandler(sdk.PortHandler):
         """What has arrived, waiting in select() (not spinning) until bytes come, at most to
         the packet timeout: the SDK's rxPacket polls this in a loop, and a real-time thread
         that spins in it would starve the rest of the host (and the software bus)."""
-        try:
+        with self._transaction_ends_on_error():
             data = self.ser.read(length)
             if not data and self.is_open_for_wait():
                 remaining = (self.packet_start_time + self.packet_timeout
@@ -118,27 +119,25 @@ class LatencyPortHandler(sdk.PortHandler):
                 if remaining > 0:
                     select.select([self.ser.fileno()], [], [], min(remaining, 50.0) / 1000.0)
                     data = self.ser.read(length)
-        except Exception:
-            self.is_using = False     # see writePort
-            raise
         self.received += len(data)
         return data
 
     def writePort(self, packet):  # noqa: N802 (SDK name)
-        """The SDK's, but a port error also ends the transaction. The SDK marks the port in
-        use when it sends a packet and clears that when the reply is taken; an exception in
-        between (an adapter unplugged, EIO) left it marked, and every later transaction,
-        torque off at shutdown included, failed with "Port is in use!" instead of the error."""
-        try:
+        with self._transaction_ends_on_error():
             return super().writePort(packet)
-        except Exception:
-            self.is_using = False
-            raise
 
     def clearPort(self):  # noqa: N802 (SDK name)
-        """The SDK's (before every packet, with the port marked in use), as writePort."""
-        try:
+        with self._transaction_ends_on_error():
             return super().clearPort()
+
+    @contextlib.contextmanager
+    def _transaction_ends_on_error(self):
+        """A port error also ends the SDK's transaction. The SDK marks the port in use when it
+        sends a packet and clears that when the reply is taken; an exception in between (an
+        adapter unplugged, EIO) left it marked, and every later transaction, torque off at
+        shutdown included, failed with "Port is in use!" instead of the error."""
+        try:
+            yield
         except Exception:
             self.is_using = False
             raise
