@@ -145,8 +145,10 @@ def test_relay_backend_through_the_welder_pty(welder):
             time.sleep(0.01)
         events = welder.control(op='state')['events']
         assert [e[1:] for e in events[-3:]] == [[2, True], [1, True], [1, False]]
-        # the board sees the command when its 4th byte has crossed the 9600-baud line
-        assert events[-1][0] >= machine.snapshot().arc_off_at + 4 * 10 / 9600 - 1e-4
+        # the board sees the command when its 4th byte has crossed the 9600-baud line; the
+        # board's reader (another process, another CPU) may stamp its read before the torch
+        # stamps its write: 1 ms of slack (0.1 ms failed once in CI by 2.6 us)
+        assert events[-1][0] >= machine.snapshot().arc_off_at + 4 * 10 / 9600 - 1e-3
     finally:
         machine.close()
     assert welder.control(op='state')['relays'] == {'1': False, '2': False}
