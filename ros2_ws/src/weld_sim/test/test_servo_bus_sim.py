@@ -171,20 +171,32 @@ def test_reset_restores_the_ram_defaults():
         (0, 0, 2)
 
 
+class PatientPort(sdk.PortHandler):
+    """The SDK's port with STALL_SLACK_S more in every packet timeout (its own: 34 ms): this
+    host can stop the simulator's process for 100 ms at a time, and these tests are of the
+    simulator's answers, not of the SDK's timing."""
+
+    STALL_SLACK_S = 0.25
+
+    def setPacketTimeout(self, packet_length):
+        super().setPacketTimeout(packet_length)
+        self.packet_timeout += 1e3 * self.STALL_SLACK_S
+
+
 def test_late_reply_through_dynamixel_sdk(bus_sim):
     """One reply held past the SDK's timeout: a timeout, then the next exchange is clean (the
     late packet is flushed by txPacket), then the servo answers on time again."""
-    port = sdk.PortHandler(bus_sim.port)
+    port = PatientPort(bus_sim.port)
     ph = sdk.PacketHandler(2.0)
     assert port.openPort() and port.setBaudRate(1000000)
     try:
         assert not bus_sim.control(op='fault', id=2, fault='late_reply', delay=9)['ok']
-        assert bus_sim.control(op='fault', id=2, fault='late_reply', delay=0.2)['ok']
+        assert bus_sim.control(op='fault', id=2, fault='late_reply', delay=1.0)['ok']
         t = time.monotonic()
         result, error = ph.write1ByteTxRx(port, 2, 65, 1)       # LED on: the late one
-        assert result == sdk.COMM_RX_TIMEOUT and time.monotonic() - t < 0.2
+        assert result == sdk.COMM_RX_TIMEOUT and time.monotonic() - t < 1.0
         assert bus_sim.control(op='state')['servos']['2']['fault'] == 'none'
-        time.sleep(0.3)                                          # the late packet arrives
+        time.sleep(1.1)                                          # the late packet arrives
         value, result, error = ph.read1ByteTxRx(port, 2, 65)
         assert (value, result, error) == (1, sdk.COMM_SUCCESS, 0)   # the write took effect
         assert ph.write1ByteTxRx(port, 2, 65, 0) == (sdk.COMM_SUCCESS, 0)
@@ -194,7 +206,7 @@ def test_late_reply_through_dynamixel_sdk(bus_sim):
 
 def test_the_pty_bus_answers_dynamixel_sdk(bus_sim):
     """Through the real pseudo-terminal: PING, bulk read, bulk write, sync write, factory reset."""
-    port = sdk.PortHandler(bus_sim.port)
+    port = PatientPort(bus_sim.port)
     ph = sdk.PacketHandler(2.0)
     assert port.openPort() and port.setBaudRate(1000000)
     try:
@@ -235,7 +247,7 @@ def test_wire_speed_is_emulated(spawn, tmp_path):
     deadline = time.monotonic() + 20
     while not pathlib.Path(link).exists() and time.monotonic() < deadline:
         time.sleep(0.05)
-    port = sdk.PortHandler(str(link))
+    port = PatientPort(str(link))
     ph = sdk.PacketHandler(2.0)
     assert port.openPort() and port.setBaudRate(9600)
     try:
