@@ -8,6 +8,8 @@
 # make bags    regenerate bags/ bit for bit
 # make hardset render the seeded hard set (photo-like seams, negatives, truth) into out/hardset
 #              (HARDSET_DIR=...), with sha256.txt; regenerates bit for bit
+# make seam-net  render the seam network's training scenes and train it (PyTorch in .venv-train,
+#              training/requirements.txt) into ros2_ws/src/weld_perception/config/seam_net.onnx
 # make clean   remove .venv and the colcon build, install and log folders
 
 SHELL := /bin/bash
@@ -22,7 +24,7 @@ WS_SOURCES := $(shell find $(WS)/src -type f \( -name '*.py' -o -name '*.msg' -o
                 -o -path '*/resource/*' \) -not -path '*/__pycache__/*' -not -path '*/test/*' 2>/dev/null)
 RUN := ./tools/env.sh
 
-.PHONY: setup run test bench bags hardset clean
+.PHONY: setup run test bench bags hardset seam-net clean
 
 setup: $(BUILD_STAMP)
 
@@ -63,5 +65,16 @@ HARDSET_DIR ?= out/hardset
 hardset: setup
 	$(RUN) python -m weld_sim.hard_set_files --out $(HARDSET_DIR)
 
+# The seam network (weld_perception.seam_net): training-only dependencies in a venv of their own.
+TRAIN_VENV := .venv-train
+SEAM_NET_DATA ?= out/seam_net/data.npz
+seam-net: setup
+	@test -x $(TRAIN_VENV)/bin/python || $(PYTHON) -m venv $(TRAIN_VENV)
+	$(TRAIN_VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-input \
+	    -r training/requirements.txt
+	$(RUN) python training/seam_net_data.py --out $(SEAM_NET_DATA)
+	$(TRAIN_VENV)/bin/python training/train_seam_net.py --data $(SEAM_NET_DATA) \
+	    --out $(WS)/src/weld_perception/config/seam_net.onnx
+
 clean:
-	rm -rf $(VENV) $(WS)/build $(WS)/install $(WS)/log
+	rm -rf $(VENV) $(TRAIN_VENV) $(WS)/build $(WS)/install $(WS)/log

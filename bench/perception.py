@@ -13,8 +13,12 @@ are scored on the labelled real photographs in ../shared/real_seams beside the r
 it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise), and on the seeded
 hard set of weld_sim.hard_scenes (hard_* and paper_hard_* keys, a reliability table of the
 confidence; --hard-seams 0 --hard-negatives 0 skips it). Photos and the hard set are scored by
-seam_metrics.line_match, the rule of ../shared/real_seams/score.py. The last line is one JSON
+seam_metrics.line_match, the rule of ../shared/real_seams/score.py (hard_net_found and
+hard_net_right count the answers of the seam network's search). The last line is one JSON
 object.
+
+Refits (written to weld_perception/config/confidence_map.yaml, then scored with):
+--fit-confidence (all models), --fit-boundary, --fit-net (after `make seam-net`).
 
   tools/env.sh python bench/perception.py [--frames 4] [--repeat 5] [--hard-seams 200]
       [--hard-overlays /tmp/hard-overlays]   # a PNG of each wrong hard-set answer
@@ -34,7 +38,7 @@ import numpy as np
 from tqdm import tqdm
 
 from weld_sim import scene_renderer as sr
-from weld_perception import boundary_search
+from weld_perception import boundary_search, net_search
 from weld_perception.camera_model import load_camera_model
 from weld_perception.paper_pipeline import PaperPipeline
 from weld_perception.seam_detector import SeamDetector, work_image
@@ -45,6 +49,9 @@ from weld_perception.seam_stream import SeamStream
 
 HARD_SEED = 12      # weld_sim.hard_scenes.HARD_SET_SEED (the set's default seed)
 BOUNDARY_L2 = 3.0   # L2 penalty of the boundary model's fit (few right candidates to fit on)
+NET_L2 = 1.0        # L2 penalty of the net search model's fit
+NET_FIT_SEED = 1013  # the scenes the net search's model is fitted on (the network: 1012)
+NET_FIT_SEAMS, NET_FIT_NEGATIVES = 400, 80
 MAP_COMMENT = ('written by tools/env.sh python bench/perception.py --fit-confidence (or '
                '--fit-boundary: the boundary model only); refit after a detector change')
 CONFIDENCE_MAP = pathlib.Path(__file__).resolve().parent.parent / 'ros2_ws' / 'src' \
@@ -254,6 +261,9 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
                                                                  for r in rows)},
         'hard_boundary_found': int(sum(r['found'] and r['boundary'] for r in rows)),
         'hard_boundary_right': int(sum(r['ok'] and r['boundary'] for r in rows)),
+        'hard_net_found': int(sum(r['found'] and r['detector'] == net_search.NAME
+                                  for r in rows)),
+        'hard_net_right': int(sum(r['ok'] and r['detector'] == net_search.NAME for r in rows)),
         'hard_reliability': [{k: b[k] for k in ('lo', 'hi', 'count', 'fraction_correct')}
                              for b in table],
         'hard_ms_median': round(statistics.median(r['ms'] for r in rows), 2) if rows else None,
@@ -303,14 +313,65 @@ def fit_boundary(n_seams: int, n_negatives: int, cache: str, evidence,
 
 def refit_boundary(n_seams: int, n_negatives: int, cache: str, path: pathlib.Path,
                    l2: float = BOUNDARY_L2):
-    """Refit only the boundary model; the evidence model and the map in path are kept."""
-    from weld_perception.confidence import (load_confidence_map, load_evidence_model,
+    """Refit only the boundary model; the other models and the map in path are kept."""
+    from weld_perception.confidence import (NET_KEY, load_confidence_map, load_evidence_model,
                                             save_confidence_map)
     evidence = load_evidence_model(path)
+    net = load_evidence_model(path, key=NET_KEY)
     boundary = fit_boundary(n_seams, n_negatives, cache, evidence, l2)
     save_confidence_map(load_confidence_map(path), path, comment=MAP_COMMENT,
-                        evidence=evidence, boundary=boundary)
-    return evidence, boundary
+                        evidence=evidence, boundary=boundary, net=net)
+    return evidence, boundary, net
+
+
+def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEAMS,
+            n_negatives: int = NET_FIT_NEGATIVES, seed: int = NET_FIT_SEED):
+    """Fit the net search's evidence model on scenes of a seed of their own (NET_FIT_SEED, not
+    the hard set's, nor the network's training seed): on each image where the gap and line
+    searches give no seam the evidence model accepts (where the detector runs the net
+    search), its answer with its evidence, right or not; logistic fit of right on
+    confidence.NET_MODEL_FEATURES. Both halves of the hard set stay held out."""
+    from weld_sim import hard_scenes as hs
+    from weld_sim import hard_set_files as hf
+    from weld_perception.confidence import NET_MODEL_FEATURES, fit_evidence_model
+    from weld_perception.seam_detector import DetectorConfig
+    from weld_perception.seam_net import load_seam_net
+    detector = SeamDetector(DetectorConfig(net_search=False, boundary_search=False),
+                            evidence=evidence)
+    net = load_seam_net()
+    samples, right, images = [], [], 0
+    for spec in tqdm(hs.hard_set(n_seams, n_negatives, seed=seed),
+                     desc=f'fit net (seed {seed})', unit='image'):
+        frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
+        work, factor = work_image(frame.image, detector.config.work_max_side)
+        if detector._search(work).found:
+            continue
+        images += 1
+        result, ev = net_search.candidate(work, net, detector.config)
+        if not result.found:
+            continue
+        size = (frame.image.shape[1], frame.image.shape[0])
+        truth = frame.line_px if frame.has_seam else None
+        samples.append(ev)
+        right.append(detection_correct(rescaled(result, factor), truth, size))
+    what = (f'photo-like scenes of seed {seed} ({n_seams} seams, {n_negatives} negatives; '
+            f'not the hard set): the net search\'s answers on the {images} images it runs on, '
+            f'{len(right)} found, {sum(right)} right (l2 {l2}); network trained on '
+            f'{net.info["data"]["scenes"]} scenes of seed {net.info["data"]["scene_seed"]} '
+            f'(data sha256 {net.info["data"]["sha256"][:12]})')
+    return fit_evidence_model(samples, right, what, l2=l2, features=NET_MODEL_FEATURES)
+
+
+def refit_net(cache: str, path: pathlib.Path):
+    """Refit only the net search's model; the other models and the map in path are kept."""
+    from weld_perception.confidence import (BOUNDARY_KEY, load_confidence_map,
+                                            load_evidence_model, save_confidence_map)
+    evidence = load_evidence_model(path)
+    boundary = load_evidence_model(path, key=BOUNDARY_KEY)
+    net = fit_net(cache, evidence)
+    save_confidence_map(load_confidence_map(path), path, comment=MAP_COMMENT,
+                        evidence=evidence, boundary=boundary, net=net)
+    return evidence, boundary, net
 
 
 def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Path,
@@ -343,9 +404,13 @@ def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Pat
     model = fit_evidence_model(evidence, right, what, l2=l2)
     p = [model.probability(e) for e in evidence]
     cmap = fit_isotonic(p, right, what + ' (isotonic map of the evidence model\'s P)')
+    net = fit_net(cache, model)
+    # the boundary search runs where the net search gives nothing: its candidates are those
+    save_confidence_map(cmap, path, comment=MAP_COMMENT, evidence=model, net=net)
     boundary = fit_boundary(n_seams, n_negatives, cache, model)
-    save_confidence_map(cmap, path, comment=MAP_COMMENT, evidence=model, boundary=boundary)
-    return model, boundary
+    save_confidence_map(cmap, path, comment=MAP_COMMENT, evidence=model, boundary=boundary,
+                        net=net)
+    return model, boundary, net
 
 
 def confidence_map_scores(found: list[dict], n_images: int) -> dict:
@@ -411,14 +476,24 @@ def main() -> None:
     parser.add_argument('--fit-boundary', action='store_true',
                         help='fit only the boundary search\'s evidence model (training half), '
                              'keep the rest of confidence_map.yaml, then score with it')
+    parser.add_argument('--fit-net', action='store_true',
+                        help='fit only the net search\'s evidence model (on scenes of seed '
+                             f'{NET_FIT_SEED}, not the hard set), keep the rest of '
+                             'confidence_map.yaml, then score with it (after training the '
+                             'network: training/README.md)')
     args = parser.parse_args()
     cv2.setNumThreads(1)
     camera = load_camera_model()
     if args.fit_confidence or args.fit_boundary:
         fit = fit_confidence if args.fit_confidence else refit_boundary
-        evidence, boundary = fit(args.hard_seams, args.hard_negatives, args.hard_cache,
-                                 CONFIDENCE_MAP)
-        detector = SeamDetector(evidence=evidence, boundary_evidence=boundary)
+        evidence, boundary, net = fit(args.hard_seams, args.hard_negatives, args.hard_cache,
+                                      CONFIDENCE_MAP)
+        detector = SeamDetector(evidence=evidence, boundary_evidence=boundary,
+                                net_evidence=net)
+    elif args.fit_net:
+        evidence, boundary, net = refit_net(args.hard_cache, CONFIDENCE_MAP)
+        detector = SeamDetector(evidence=evidence, boundary_evidence=boundary,
+                                net_evidence=net)
     else:
         detector = SeamDetector()
     paper = PaperPipeline()

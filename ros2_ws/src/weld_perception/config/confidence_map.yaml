@@ -113,3 +113,60 @@ boundary_evidence:
   bias: -2.852311
   fitted_on: 'hard set seed 12, training half (even indices) of 240 images: 209 boundary
     candidates on the 67 images the boundary search runs on, 21 right (l2 3.0)'
+net_evidence:
+  features:
+  - n_mean_p
+  - n_frac
+  - n_length
+  - n_rms
+  - n_rival
+  - n_refined
+  - outside
+  - ends_inside
+  - blob_max
+  - blob_asym
+  - d_near
+  - d_far
+  mean:
+  - 0.722364
+  - 0.936882
+  - 0.626811
+  - 0.396644
+  - 0.341334
+  - 0.968421
+  - 0.007085
+  - 1.157895
+  - 0.030431
+  - 0.502135
+  - 0.303276
+  - 0.312173
+  scale:
+  - 0.092218
+  - 0.097057
+  - 0.278105
+  - 0.199695
+  - 0.157675
+  - 0.174876
+  - 0.026331
+  - 0.798891
+  - 0.021552
+  - 0.419578
+  - 0.287602
+  - 0.289957
+  weights:
+  - 1.211721
+  - -0.719057
+  - 0.157508
+  - -0.422253
+  - -0.277874
+  - 0.038774
+  - -1.010263
+  - 0.583621
+  - -0.503584
+  - -0.229617
+  - 0.076964
+  - -0.067614
+  bias: 0.144569
+  fitted_on: 'photo-like scenes of seed 1013 (400 seams, 80 negatives; not the hard
+    set): the net search''s answers on the 306 images it runs on, 95 found, 53 right
+    (l2 1.0); network trained on 1440 scenes of seed 1012 (data sha256 57051cc06163)'

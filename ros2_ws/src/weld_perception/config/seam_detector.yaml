@@ -15,6 +15,8 @@ seam_detector:
     station_step_px: 8.0        # [px] profile spacing along the seam
     coarse_size: 640            # [px] long side of the coarse search image
     min_evidence: 0.2           # [1] a seam with a lower P(right) is not reported
+    net_search: true            # the seam network's map when the gap and line searches find nothing
+    min_net_evidence: 0.6       # [1] a line of the network with a lower P(right) is not reported
     boundary_search: true       # touching plates and fillet corners when nothing else is found
     min_boundary_evidence: 0.5  # [1] a boundary with a lower P(right) is not reported
     redetect_period: 300        # [frames] full search at least this often while tracking

@@ -13,6 +13,8 @@ from weld_perception.confidence import (BOUNDARY_KEY, BOUNDARY_MODEL_FEATURES, C
 from weld_perception.seam_detector import DetectorConfig, SeamDetector
 from weld_perception.seam_metrics import line_match
 
+NO_NET = DetectorConfig(net_search=False)
+
 
 def _touching(size=(1280, 1024), angle_deg=20.0, levels=(150.0, 95.0), seed=1, noise=4.0,
               lamp=0.0, crease=0.0):
@@ -90,13 +92,14 @@ def test_parallel_sides_counts_the_plates_outer_edges():
 
 def test_the_detector_reports_a_boundary_only_with_evidence_that_it_is_a_joint():
     image, line = _touching()
-    sure = SeamDetector(boundary_evidence=_model(3.0)).detect(image)
+    # the boundary search alone (the net search, tried before it, also finds this joint)
+    sure = SeamDetector(NO_NET, boundary_evidence=_model(3.0)).detect(image)
     assert sure.found and sure.detector == boundary_search.NAME
     assert sure.confidence == pytest.approx(1 / (1 + math.exp(-3.0)))
     assert line_match(sure.endpoints_px, line, (1280, 1024)).ok
-    unsure = SeamDetector(boundary_evidence=_model(-3.0)).detect(image)
+    unsure = SeamDetector(NO_NET, boundary_evidence=_model(-3.0)).detect(image)
     assert not unsure.found and 'min_boundary_evidence' in unsure.reason
-    off = SeamDetector(DetectorConfig(boundary_search=False),
+    off = SeamDetector(DetectorConfig(boundary_search=False, net_search=False),
                        boundary_evidence=_model(3.0)).detect(image)
     assert not off.found and off.detector != boundary_search.NAME
 
@@ -110,12 +113,12 @@ def test_two_boundaries_that_both_look_like_a_joint_are_refused():
     image = image[shift // 2:shift // 2 + 1024]
     found, _ = boundary_search.find_boundaries(image, DetectorConfig())
     assert len(found) >= 2
-    result = SeamDetector(boundary_evidence=_model(3.0)).detect(image)
+    result = SeamDetector(NO_NET, boundary_evidence=_model(3.0)).detect(image)
     assert not result.found and 'which one is the joint is not known' in result.reason
 
 
 def test_a_tracked_boundary_keeps_its_confidence_and_follows_a_small_move():
-    detector = SeamDetector(boundary_evidence=_model(3.0))
+    detector = SeamDetector(NO_NET, boundary_evidence=_model(3.0))
     image, _ = _touching(seed=5)
     prior = detector.detect(image)
     assert prior.found

@@ -45,6 +45,7 @@ from weld_perception.errors import PerceptionError
 
 MAP_FILE = 'confidence_map.yaml'
 BOUNDARY_KEY = 'boundary_evidence'     # the boundary search's evidence model in that file
+NET_KEY = 'net_evidence'               # the net search's (net_search) evidence model in it
 
 
 class ConfidenceMapError(PerceptionError):
@@ -124,7 +125,8 @@ def fit_isotonic(raw: np.ndarray, right: np.ndarray, fitted_on: str = '',
 
 def save_confidence_map(cmap: ConfidenceMap, path: str | pathlib.Path, comment: str = '',
                         evidence: 'EvidenceModel | None' = None,
-                        boundary: 'EvidenceModel | None' = None) -> pathlib.Path:
+                        boundary: 'EvidenceModel | None' = None,
+                        net: 'EvidenceModel | None' = None) -> pathlib.Path:
     """Write a map (and the evidence models) as YAML (what the loaders read)."""
     path = pathlib.Path(path)
     header = ''.join(f'# {line}\n' for line in comment.splitlines())
@@ -133,6 +135,8 @@ def save_confidence_map(cmap: ConfidenceMap, path: str | pathlib.Path, comment: 
         data['evidence'] = evidence.to_dict()
     if boundary is not None:
         data[BOUNDARY_KEY] = boundary.to_dict()
+    if net is not None:
+        data[NET_KEY] = net.to_dict()
     path.write_text(header + yaml.safe_dump(data, sort_keys=False))
     return path
 
@@ -178,6 +182,10 @@ BOUNDARY_FEATURES = ('b_step', 'b_tex_step', 'b_sharp', 'b_frac', 'b_rms', 'b_te
 # tell joints from plate edges on that half)
 BOUNDARY_MODEL_FEATURES = ('raw', 'b_rms', 'b_frac', 'b_parallel', 'length', 'blob_max',
                            'blob_asym', 'd_near', 'd_far', 'b_step')
+# a ridge of the seam network's map (net_search.net_features), and what the net model weighs
+NET_FEATURES = ('n_mean_p', 'n_frac', 'n_length', 'n_rms', 'n_rival', 'n_refined')
+NET_MODEL_FEATURES = NET_FEATURES + ('outside', 'ends_inside', 'blob_max', 'blob_asym',
+                                     'd_near', 'd_far')
 _WORK_SIZE = 640            # [px] long side of the grey image the evidence is measured on
 _BANDS = (0.015, 0.03, 0.06)  # [1 of the short side] offsets of the side bands
 _BLOB_SIGMAS = (1.5, 3.0, 5.0)  # [px at half the work size] scales of the dark-blob response
@@ -280,7 +288,7 @@ class EvidenceModel:
         if n < 1 or any(s != n for s in sizes):
             raise ConfidenceMapError(f'evidence model: {n} features but mean, scale, weights '
                                      f'of {sizes} (need the same number, >= 1)')
-        known = EVIDENCE_FEATURES + BOUNDARY_FEATURES
+        known = EVIDENCE_FEATURES + BOUNDARY_FEATURES + NET_FEATURES
         unknown = sorted(set(self.features) - set(known))
         if unknown:
             raise ConfidenceMapError(f'evidence model: unknown features {unknown} (known: '
@@ -339,7 +347,7 @@ def fit_evidence_model(evidence: list[dict[str, float]], right, fitted_on: str =
 def load_evidence_model(path: str | pathlib.Path | None = None,
                         key: str = 'evidence') -> EvidenceModel | None:
     """An evidence model of a confidence map file (``evidence:``, or the boundary search's
-    ``boundary_evidence:``), None when it has none."""
+    ``boundary_evidence:``, the net search's ``net_evidence:``), None when it has none."""
     path, data = _read_map_file(path)
     ev = data.get(key) if isinstance(data, dict) else None
     if ev is None:

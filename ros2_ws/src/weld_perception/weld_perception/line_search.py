@@ -73,6 +73,14 @@ class _Candidate:
         return self.length * self.frac * self.depth
 
 
+def line_candidate(p0: np.ndarray, p1: np.ndarray, sigma: float) -> _Candidate:
+    """A candidate that is only a line (p0 -> p1, work px, at scale sigma), for the checks
+    along a line found otherwise (``LineSearch.drawn_on_one_plate``)."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    return _Candidate(p0=p0, p1=p1, centres=np.array([p0, p1]), frac=1.0, depth=0.0,
+                      width=0.0, rms=0.0, flank=1.0, sigma=sigma)
+
+
 def work_gray(image: np.ndarray, work_size: int) -> tuple[np.ndarray, float]:
     """Grey work image (long side <= work_size, area reduction) and its factor (full / work)."""
     gray = to_gray(image)

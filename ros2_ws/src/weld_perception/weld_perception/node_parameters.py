@@ -24,7 +24,8 @@ _FILTER = {name: p.default for name, p in
 #: seam_detector parameters that are DetectorConfig fields of the same name.
 DETECTOR_FIELDS = ('polarity', 'max_gap_px', 'min_length_frac', 'min_contrast',
                    'coarse_contrast', 'station_step_px', 'coarse_size', 'min_evidence',
-                   'boundary_search', 'min_boundary_evidence')
+                   'net_search', 'min_net_evidence', 'boundary_search',
+                   'min_boundary_evidence')
 
 #: seam_detector parameter -> TrackerConfig field (seam tracking during the weld); the
 #: tracker's polarity and max_gap_px are the detector's parameters of those names.
@@ -84,6 +85,13 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
            "a seam whose P(right) (the evidence model of config/confidence_map.yaml: the "
            "sides alike, not along the image border, no table holes on one side...) is lower "
            'is not reported; it is also the confidence published'),
+    boolean('net_search', _DETECTOR['net_search'],
+            'when the gap and line searches find nothing: the seam network\'s map of the '
+            'joint (config/seam_net.onnx through cv2.dnn; touching plates, fillet corners, '
+            'gaps below a pixel; about 35 ms more per 1280x1024 frame without a seam)'),
+    double('min_net_evidence', _DETECTOR['min_net_evidence'], '1', 0.0, 1.0,
+           "a line of the seam network whose P(right) (its evidence model in "
+           "config/confidence_map.yaml) is lower is not reported"),
     boolean('boundary_search', _DETECTOR['boundary_search'],
             'when the gap and line searches find nothing: look for touching plates and fillet '
             'corners (a straight sharp step between two surfaces; about 90 ms more per '

@@ -13,9 +13,15 @@ Pure module (OpenCV and numpy, no rclpy); the node, the CLI and the benchmark ca
   touching plates, fillet joints seen in perspective, clutter): multi-scale valley evidence on
   the log image, a Hough transform over oriented evidence, and verification by profiles along
   each candidate line. Used when the gap search confirms nothing.
+- ``net_search``: the learned map (``seam_net``: a small network, trained on rendered scenes,
+  run by cv2.dnn) of where the joint passes, and its straight ridge, checked against the image
+  (``net_search.refine``: the image's own step or line there) and against a line drawn on one
+  plate; reported when its P(right) under its own evidence model is at least
+  ``min_net_evidence``. Used when neither search above gives a seam the evidence model
+  accepts: touching plates, fillet corners, gaps blurred below a pixel.
 - ``boundary_search``: touching plates and fillet corners, where the joint is no dark line but
-  a straight sharp step of brightness between two surfaces. Used when neither search above
-  gives a seam the evidence model accepts; of its candidates the one with the highest P(right)
+  a straight sharp step of brightness between two surfaces. Used when none of the searches
+  above gives a seam; of its candidates the one with the highest P(right)
   under its own evidence model (the table's holes beside it, the likeness of the sides, where
   its ends lie, the step's size and straightness) is reported, when that is at least
   ``min_boundary_evidence`` and no other reaches it (a plate's outer edge against the table
@@ -35,9 +41,10 @@ import cv2
 import numpy as np
 from weld_geometry import polyline
 
-from weld_perception import boundary_search, gap_search, line_search
-from weld_perception.confidence import (BOUNDARY_KEY, EvidenceModel, load_evidence_model,
-                                        seam_evidence)
+from weld_perception import boundary_search, gap_search, line_search, net_search
+from weld_perception.confidence import (BOUNDARY_KEY, NET_KEY, EvidenceModel,
+                                        load_evidence_model, seam_evidence)
+from weld_perception.seam_net import SeamNet, load_seam_net
 from weld_perception.seam_profiles import (ProfileMeasure, extend_joint, fit_line, joint_type_of,
                                            longest_run, reject_outliers, stations_along)
 from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
@@ -83,6 +90,11 @@ class DetectorConfig:
     boundary_min_step: float = 0.06   # [log] step of the grey level across it (0.06 = 6 %)
     min_boundary_evidence: float = 0.5  # [0..1] a boundary with a lower P(right) is not reported,
     # nor one when a second distinct boundary reaches it too (which is the joint is not known)
+    # the learned map (seam_net, net_search), when the gap and line searches give no seam the
+    # evidence model accepts; before the boundary search
+    net_search: bool = True           # try it at all (needs config/seam_net.onnx)
+    net_min_p: float = 0.5            # [0..1] a map pixel with this P(joint) is on the seam
+    min_net_evidence: float = 0.6     # [0..1] a ridge with a lower P(right) is not reported
 
 
 class SeamDetector:
@@ -92,14 +104,20 @@ class SeamDetector:
 
     def __init__(self, config: DetectorConfig | None = None,
                  evidence: EvidenceModel | None = None,
-                 boundary_evidence: EvidenceModel | None = None):
+                 boundary_evidence: EvidenceModel | None = None,
+                 net: SeamNet | None = None, net_evidence: EvidenceModel | None = None):
         """:param evidence: the model of P(right); default: config/confidence_map.yaml's
             (none when ``config.evidence_model`` is False: the raw confidence is reported)
         :param boundary_evidence: the model of P(right) of a boundary (boundary_search);
             default: the file's ``boundary_evidence``. Without one (or with
             ``config.boundary_search`` or ``config.evidence_model`` False) no boundary search:
             a boundary is reported only with evidence that it is a joint.
+        :param net: the seam network (seam_net); default: config/seam_net.onnx
+        :param net_evidence: the model of P(right) of its ridge (net_search); default: the
+            file's ``net_evidence``. Without one (or with ``config.net_search`` or
+            ``config.evidence_model`` False) no net search.
         :raises confidence.ConfidenceMapError: when that file cannot be read
+        :raises seam_net.SeamNetError: when the network's cannot
         """
         self.config = config or DetectorConfig()
         if evidence is None and self.config.evidence_model:
@@ -109,6 +127,13 @@ class SeamDetector:
         if boundary_evidence is None and use_boundary:
             boundary_evidence = load_evidence_model(key=BOUNDARY_KEY)
         self.boundary_evidence = boundary_evidence if use_boundary else None
+        use_net = self.config.evidence_model and self.config.net_search
+        if net_evidence is None and use_net:
+            net_evidence = load_evidence_model(key=NET_KEY)
+        self.net_evidence = net_evidence if use_net else None
+        if net is None and self.net_evidence is not None:
+            net = load_seam_net()
+        self.net = net if self.net_evidence is not None else None
 
     def detect(self, image: np.ndarray) -> SeamResult:
         """Find the seam in one image (mono8 (H, W) or bgr8 (H, W, 3), any size).
@@ -129,14 +154,35 @@ class SeamDetector:
         return rescaled(self._search(work), factor)
 
     def _search(self, image: np.ndarray) -> SeamResult:
-        """The gap and line searches, verified; the boundary search when they give nothing."""
+        """The gap and line searches, verified; then the net search; the boundary search
+        when they all give nothing."""
         result = self._verified(image, self._detect_native(image))
-        if result.found or self.boundary_evidence is None:
+        if result.found:
+            return result
+        if self.net is not None:
+            learned = self._learned(image)
+            if learned.found:
+                return learned
+            result = no_seam(f'{result.reason}; net search: {learned.reason}', self.name)
+        if self.boundary_evidence is None:
             return result
         boundary = self._boundary(image)
         if boundary.found:
             return boundary
         return no_seam(f'{result.reason}; boundary search: {boundary.reason}', self.name)
+
+    def _learned(self, image: np.ndarray) -> SeamResult:
+        """The seam network's straight ridge, when its P(right) is at least
+        min_net_evidence."""
+        found, evidence = net_search.candidate(image, self.net, self.config)
+        if not found.found:
+            return found
+        p = self.net_evidence.probability(evidence)
+        if p < self.config.min_net_evidence:
+            return no_seam(f'the seam network marks a line, but the evidence that it is the '
+                           f'joint is weak: P(right) {p:.2f} < min_net_evidence '
+                           f'{self.config.min_net_evidence}', self.name)
+        return dataclasses.replace(found, confidence=p)
 
     def boundary_candidates(self, image: np.ndarray) -> list[tuple[SeamResult, dict]]:
         """The boundary search's candidates in an image of at most ``work_max_side`` px, each
@@ -363,7 +409,8 @@ class SeamDetector:
         Profiles are taken only along the prior seam, at full resolution, with a narrow search
         window. When fewer than ``min_track_frac`` of them still show the gap (the plates were
         moved, a hand covers them, the light changed) this falls back to ``detect``. A seam
-        the line search found is re-verified along itself by ``line_search.track_seam``.
+        the line search found is re-verified along itself by ``line_search.track_seam``, one
+        of the net search by ``net_search.track_seam`` (no network run).
         """
         image = np.asarray(image)
         if not prior.found or len(prior.polyline_px) < 2 or image.ndim not in (2, 3) or \
@@ -375,8 +422,9 @@ class SeamDetector:
                                                      self.config)
             return self._kept_confidence(rescaled(tracked, factor), prior) if tracked.found \
                 else self.detect(image)
-        if prior.detector == line_search.NAME:
-            tracked = line_search.track_seam(image, prior, self.config)
+        if prior.detector in (line_search.NAME, net_search.NAME):
+            module = line_search if prior.detector == line_search.NAME else net_search
+            tracked = module.track_seam(image, prior, self.config)
             return self._kept_confidence(tracked, prior) if tracked.found else \
                 self.detect(image)
         work, factor = work_image(image, self.config.work_max_side)

@@ -1,0 +1,160 @@
+"""seam_net (the learned map: its input, its model file) and net_search (the seam from a map)."""
+
+import json
+import math
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+
+from weld_perception import net_search, seam_net
+from weld_perception.camera_model import config_dir
+from weld_perception.seam_detector import DetectorConfig, SeamDetector
+from weld_perception.seam_metrics import line_match
+
+
+class MapNet:
+    """A SeamNet stand-in that returns a given map (net_search's input) at a given factor."""
+
+    def __init__(self, prob: np.ndarray, factor: float):
+        self.prob, self.factor = prob.astype(np.float32), factor
+
+    def probability(self, image):
+        return self.prob, self.factor
+
+
+def _ridge_map(shape=(240, 320), lines=(((20.0, 40.0), (300.0, 200.0), 0.95),), sigma=1.0):
+    """A map with Gaussian ridges of height p along each (start, end, p) [map px]."""
+    h, w = shape
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
+    prob = np.zeros(shape)
+    for a, b, p in lines:
+        a, b = np.array(a), np.array(b)
+        d = (b - a) / np.linalg.norm(b - a)
+        t = np.clip((uu - a[0]) * d[0] + (vv - a[1]) * d[1], 0.0, np.linalg.norm(b - a))
+        dist = np.hypot(uu - (a[0] + t * d[0]), vv - (a[1] + t * d[1]))
+        prob = np.maximum(prob, p * np.exp(-0.5 * (dist / sigma) ** 2))
+    return prob
+
+
+def test_net_input_is_the_same_for_a_dim_and_a_bright_exposure_of_a_scene():
+    rng = np.random.default_rng(3)
+    ramp = np.linspace(0.2, 1.0, 1280)[None, :] * np.ones((1024, 1))
+    scene = ramp * cv2.GaussianBlur(rng.uniform(0.5, 1.0, (1024, 1280)), (0, 0), 2.0)
+    dim = np.clip(60.0 * scene, 0, 255).astype(np.uint8)
+    bright = np.clip(180.0 * scene, 0, 255).astype(np.uint8)
+    x_dim, f_dim = seam_net.net_input(dim)
+    x_bright, f_bright = seam_net.net_input(bright)
+    assert x_dim.shape == (256, 320) and f_dim == pytest.approx(4.0)
+    assert abs(float(x_dim.mean())) < 1e-4 and float(x_dim.std()) == pytest.approx(1.0, abs=1e-3)
+    # the log takes the exposure out, up to the offset that keeps the black from being noise
+    assert float(np.corrcoef(x_dim.ravel(), x_bright.ravel())[0, 1]) > 0.99
+
+
+def test_net_input_does_not_enlarge_a_small_image_and_pads_to_the_halvings():
+    x, factor = seam_net.net_input(np.full((150, 203, 3), 90, np.uint8))
+    assert x.shape == (150, 203) and factor == 1.0
+    assert np.allclose(x, 0.0, atol=1e-5)            # a flat image: no spread to divide by
+    p = seam_net.padded(x)
+    assert p.shape == (152, 208)
+
+
+def test_a_straight_ridge_is_the_seam_in_the_images_pixels():
+    prob = _ridge_map()
+    result, features = net_search.find_seam(np.zeros((960, 1280), np.uint8),
+                                            MapNet(prob, 4.0), DetectorConfig())
+    assert result.found and result.detector == net_search.NAME
+    truth = (np.array([20.0, 40.0, 300.0, 200.0]) + 0.5) * 4.0 - 0.5
+    assert line_match(result.endpoints_px, truth, (1280, 960)).ok
+    assert features['n_mean_p'] > 0.8 and features['n_frac'] == 1.0
+    assert features['n_rival'] == 0.0
+    assert features['n_length'] == pytest.approx(math.hypot(280, 160) / 320, abs=0.02)
+
+
+def test_two_like_ridges_leave_the_joint_unknown_and_a_weak_map_gives_none():
+    two = _ridge_map(lines=(((20.0, 40.0), (300.0, 200.0), 0.95),
+                            ((20.0, 200.0), (300.0, 60.0), 0.9)))
+    result, features = net_search.find_seam(np.zeros((240, 320), np.uint8), MapNet(two, 1.0),
+                                            DetectorConfig())
+    assert not result.found and 'two distinct straight lines' in result.reason
+    assert features == {}
+    weak = _ridge_map(lines=(((20.0, 40.0), (300.0, 200.0), 0.3),))
+    result, _ = net_search.find_seam(np.zeros((240, 320), np.uint8), MapNet(weak, 1.0),
+                                     DetectorConfig())
+    assert not result.found and 'marks no straight line' in result.reason
+
+
+def test_a_short_ridge_is_no_joint():
+    prob = _ridge_map(lines=(((100.0, 100.0), (140.0, 110.0), 0.95),))
+    result, _ = net_search.find_seam(np.zeros((240, 320), np.uint8), MapNet(prob, 1.0),
+                                     DetectorConfig())
+    assert not result.found and 'shorter than the minimum joint' in result.reason
+
+
+def test_the_model_file_runs_through_cv2_dnn_on_every_image_shape():
+    net = seam_net.load_seam_net()
+    assert net.info['net_side'] == seam_net.NET_SIDE
+    for shape in ((480, 640), (1080, 1920), (1600, 1200, 3), (151, 202)):
+        image = np.random.default_rng(1).integers(0, 255, shape, dtype=np.uint8)
+        prob, factor = net.probability(image)
+        assert prob.shape == seam_net.net_input(image)[0].shape
+        assert np.all((prob >= 0) & (prob <= 1)) and factor >= 1.0
+
+
+def test_a_missing_corrupt_or_mismatched_model_file_is_an_error_naming_it(tmp_path):
+    with pytest.raises(seam_net.SeamNetError, match='does not exist'):
+        seam_net.load_seam_net(tmp_path / 'none.onnx')
+    onnx = tmp_path / 'net.onnx'
+    shutil.copy(config_dir() / seam_net.MODEL_FILE, onnx)
+    meta = json.loads((config_dir() / seam_net.MODEL_FILE).with_suffix('.json').read_text())
+    onnx.with_suffix('.json').write_text('{not json')
+    with pytest.raises(seam_net.SeamNetError, match='not readable JSON'):
+        seam_net.load_seam_net(onnx)
+    onnx.with_suffix('.json').write_text(json.dumps(dict(meta, net_side=256)))
+    with pytest.raises(seam_net.SeamNetError, match='net_side 256'):
+        seam_net.load_seam_net(onnx)
+    onnx.with_suffix('.json').write_text(json.dumps(meta))
+    onnx.write_bytes(onnx.read_bytes()[:1000])
+    with pytest.raises(seam_net.SeamNetError, match='not a model OpenCV can read'):
+        seam_net.load_seam_net(onnx)
+
+
+def test_the_detector_runs_without_the_net_search_when_told():
+    detector = SeamDetector(DetectorConfig(net_search=False))
+    assert detector.net is None and detector.net_evidence is None
+    assert SeamDetector().net is not None
+
+
+def _touching(shift_px=0.0, seed=1):
+    """Two plates of unlike grey that touch along a line at 20 deg through the middle of a
+    1280 x 1024 image (no gap, no dark line), sensor noise; and the true line."""
+    w, h = 1280, 1024
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
+    a = math.radians(20.0)
+    d, n = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
+    c = np.array([w / 2.0, h / 2.0 + shift_px])
+    side = np.clip(0.5 + (uu - c[0]) * n[0] + (vv - c[1]) * n[1], 0.0, 1.0)
+    img = 150.0 * (1 - side) + 95.0 * side
+    img += np.random.default_rng(seed).normal(0.0, 4.0, img.shape)
+    t = 0.45 * min(w, h)
+    return np.clip(img, 0, 255).astype(np.uint8), np.concatenate([c - t * d, c + t * d])
+
+
+def test_touching_plates_without_a_dark_line_are_found_by_the_net_search_and_tracked():
+    detector = SeamDetector()
+    image, line = _touching()
+    # the gap and line searches see no dark line here
+    assert not detector._verified(image, detector._detect_native(image)).found
+    result = detector.detect(image)
+    assert result.found and result.detector == net_search.NAME, result.reason
+    assert line_match(result.endpoints_px, line, (1280, 1024)).ok
+    assert detector.config.min_net_evidence <= result.confidence <= 1.0
+    moved, moved_line = _touching(shift_px=2.0, seed=2)
+    tracked = detector.track(moved, result)
+    assert tracked.found and tracked.detector == net_search.NAME
+    assert tracked.confidence == pytest.approx(result.confidence)
+    assert line_match(tracked.endpoints_px, moved_line, (1280, 1024)).ok
+    gone = net_search.track_seam(np.full((1024, 1280), 120, np.uint8), result,
+                                 detector.config)
+    assert not gone.found and 'no longer seen' in gone.reason

@@ -1,0 +1,258 @@
+"""The seam from the learned map (seam_net): the straight ridge of P(joint) it draws (pure).
+
+1. *Map*: ``SeamNet.probability`` on the image (long side seam_net.NET_SIDE).
+2. *Proposals*: the ridges of the map (line_search's oriented Hough on -P, one scale).
+3. *Verification* along each proposed line, a station per map pixel: across it, the largest P
+   within ``_ACROSS`` px and the centroid of P around it. A station is *on* when that largest
+   P is at least ``net_min_p``; the seam is the longest run of stations on (breaks up to
+   ``bridge_frac`` of the short side), refitted twice (Huber) through the centroids of the run.
+4. *Choice*: by length x mean P on the run. A ridge shorter than the minimum joint is refused,
+   and so is the answer when a second distinct ridge has nearly as much evidence (only one of
+   them can be the joint). ``net_features`` are what the detector's evidence model weighs.
+5. *The image's own line*: the map is coarse (a map pixel is several image pixels), so the
+   steepest step and the deepest dark line near the ridge are located in the image itself
+   (``refine``) and the straighter of the two replaces the map's line; a line with the same
+   surface on both sides past both ends (a marker or scratch on one plate) is refused.
+
+Pixel coordinates: ``u`` right, ``v`` down, origin at the centre of the top-left pixel [px].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+
+from weld_perception import line_search
+from weld_perception.confidence import seam_evidence
+from weld_perception.line_search import (clip_to_image, distinct_lines, hough_peaks,
+                                         valley_evidence, work_gray)
+from weld_perception.seam_net import SeamNet
+from weld_perception.seam_profiles import longest_run
+from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
+                                         no_seam, order_start_to_end)
+
+NAME = 'seam_detector/net_search'
+_ACROSS = 3                 # [map px] half width of the profile across a proposed line
+_SIGMA = 1.0                # [map px] scale of the ridge evidence
+_EVIDENCE = 0.02            # ridge strength that votes in the Hough transform
+_PEAKS = 8                  # Hough peaks verified
+_REFINE_SEARCH = 1.5        # [map px] the image's own line is looked for this far across
+_TRACK_SEARCH = 2.0         # [work px] how far a still seam is looked for across itself
+_RIVAL = 0.6                # a second distinct ridge with this share of the best's evidence
+#                             makes the choice unknown
+
+
+@dataclasses.dataclass
+class Ridge:
+    """A verified ridge of the map in map pixels."""
+
+    p0: np.ndarray          # (2,) start of the run
+    p1: np.ndarray          # (2,) end of the run
+    mean_p: float           # [0..1] mean of the largest P across, over the run's stations
+    frac: float             # [1] stations on, in the run
+    rms: float              # [map px] RMS distance of the centroids from the line
+    width: float            # [map px] median width of P >= 0.5 across
+
+    @property
+    def length(self) -> float:
+        return float(np.hypot(*(self.p1 - self.p0)))
+
+    @property
+    def score(self) -> float:
+        return self.length * self.mean_p * self.frac
+
+
+def _profiles(prob: np.ndarray, p0: np.ndarray, p1: np.ndarray):
+    """Per station (one per map px) along p0 -> p1: stations, largest P across, centroid."""
+    length = float(np.hypot(*(p1 - p0)))
+    d = (p1 - p0) / max(length, 1e-9)
+    n = np.array([-d[1], d[0]])
+    k = np.arange(0.0, length + 1e-6, 1.0)
+    stations = p0 + k[:, None] * d
+    offs = np.arange(-_ACROSS, _ACROSS + 0.25, 0.5, dtype=np.float32)   # half-pixel steps
+    grid = (stations[:, None, :] + offs[None, :, None] * n[None, None, :]).astype(np.float32)
+    prof = cv2.remap(prob, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+    peak = prof.max(axis=1)
+    w = np.maximum(prof - 0.5 * peak[:, None], 0.0)
+    centroid = (w * offs[None, :]).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-9)
+    width = 0.5 * (prof >= 0.5).sum(axis=1).astype(float)
+    return stations, peak, stations + centroid[:, None] * n[None, :], width
+
+
+def verify(prob: np.ndarray, point: np.ndarray, direction: np.ndarray, min_p: float,
+           max_break: int) -> Ridge | None:
+    """The ridge along the line (point, direction), refitted twice on its own centroids."""
+    h, w = prob.shape
+    ridge = None
+    for _ in range(3):
+        seg = clip_to_image(point, direction, w, h, 1.0)
+        if seg is None:
+            return ridge
+        stations, peak, centres, width = _profiles(prob, seg[0], seg[1])
+        on = peak >= min_p
+        run = longest_run(on, max_break)
+        if run is None or run[1] - run[0] < 3:
+            return ridge
+        sel = np.arange(run[0], run[1] + 1)
+        good = sel[on[sel]]
+        vx, vy, x0, y0 = cv2.fitLine(centres[good].astype(np.float32), cv2.DIST_HUBER, 0,
+                                     0.01, 0.01).ravel()
+        new_dir = np.array([vx, vy], float)
+        if new_dir @ direction < 0:
+            new_dir = -new_dir
+        origin = np.array([x0, y0], float)
+        t = (centres[good] - origin) @ new_dir
+        resid = (centres[good] - origin) @ np.array([-new_dir[1], new_dir[0]])
+        ridge = Ridge(p0=origin + t.min() * new_dir, p1=origin + t.max() * new_dir,
+                      mean_p=float(peak[sel].mean()), frac=float(on[sel].mean()),
+                      rms=float(np.sqrt(np.mean(resid ** 2))),
+                      width=float(np.median(width[good])))
+        point, direction = origin, new_dir
+    return ridge
+
+
+def ridges(prob: np.ndarray, min_p: float, bridge_frac: float) -> list[Ridge]:
+    """Verified, distinct ridges of the map, most evidence first."""
+    h, w = prob.shape
+    evidence = valley_evidence(-prob, _SIGMA)
+    max_break = max(1, int(bridge_frac * min(h, w)))
+    found = []
+    for theta, rho in hough_peaks(evidence, _EVIDENCE, _PEAKS):
+        normal = np.array([math.cos(theta), math.sin(theta)])
+        ridge = verify(prob, rho * normal, np.array([-normal[1], normal[0]]), min_p, max_break)
+        if ridge is not None:
+            found.append(ridge)
+    return distinct_lines(found)
+
+
+def refine(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, search: float
+           ) -> tuple[np.ndarray, np.ndarray, float, str] | None:
+    """The line the image itself shows within ``search`` [px] of p0 -> p1 (the map's line,
+    in the pixels of gray): per station (every 2 px), across the line, the position of the
+    steepest step of the log grey level and of the deepest dark line; a Huber line through
+    each; the one whose positions scatter least about their line. None when neither is
+    straight to a pixel (then the map's line stands).
+
+    :return: (start, end) on the refined line, the RMS scatter [px] and 'step' or 'line'
+    """
+    logi = np.log(gray.astype(np.float32) + 12.0)
+    length = float(np.hypot(*(p1 - p0)))
+    d = (p1 - p0) / max(length, 1e-9)
+    n = np.array([-d[1], d[0]])
+    k = np.arange(0.0, length + 1e-6, 2.0)
+    stations = p0 + k[:, None] * d
+    offs = np.arange(-search - 2.0, search + 2.0 + 1e-6, 0.25, dtype=np.float32)
+    along = np.arange(-2, 3, dtype=np.float32)
+    grid = (stations[None, :, None, :] + offs[None, None, :, None] * n
+            + along[:, None, None, None] * d).astype(np.float32).reshape(-1, len(offs), 2)
+    prof = cv2.remap(logi, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REFLECT)
+    prof = prof.reshape(len(along), len(stations), len(offs)).mean(axis=0)
+    prof = cv2.GaussianBlur(prof, (0, 0), sigmaX=4.0, sigmaY=0.01)   # 1 px across
+    d1 = np.gradient(prof, axis=1)
+    d2 = np.gradient(d1, axis=1)
+    inside = np.abs(offs) <= search
+    best = None
+    for kind, score in (('step', np.abs(d1)), ('line', d2)):
+        at = np.argmax(np.where(inside[None, :], score, -np.inf), axis=1)
+        strength = score[np.arange(len(stations)), at]
+        keep = strength > 0.5 * np.median(strength)
+        if keep.sum() < 8:
+            continue
+        pts = (stations + offs[at][:, None] * n)[keep].astype(np.float32)
+        vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+        dd, origin = np.array([vx, vy], float), np.array([x0, y0], float)
+        resid = (pts - origin) @ np.array([-dd[1], dd[0]])
+        rms = float(np.sqrt(np.mean(np.minimum(resid ** 2, 4.0))))
+        if best is None or rms < best[2]:
+            ends = origin + ((np.array([p0, p1]) - origin) @ dd)[:, None] * dd
+            best = (ends[0], ends[1], rms, kind)
+    if best is None or best[2] > 1.0:
+        return None
+    return best
+
+
+def net_features(ridge: Ridge, runner_up: Ridge | None, map_shape: tuple[int, int]
+                 ) -> dict[str, float]:
+    """What the evidence model weighs of a ridge: n_mean_p, n_frac [1], n_length [1 of the
+    map's long side], n_rms [map px], n_rival [1] the next distinct ridge's score over this
+    one's (0 without one)."""
+    return {'n_mean_p': ridge.mean_p, 'n_frac': ridge.frac,
+            'n_length': ridge.length / float(max(map_shape)), 'n_rms': ridge.rms,
+            'n_rival': runner_up.score / ridge.score if runner_up is not None else 0.0}
+
+
+def find_seam(image: np.ndarray, net: SeamNet, cfg) -> tuple[SeamResult, dict[str, float]]:
+    """The seam of the map of one image (mono8 or bgr8), in the image's pixels, and its
+    net_features ({} when none is found)."""
+    prob, factor = net.probability(image)
+    cands = ridges(prob, cfg.net_min_p, cfg.bridge_frac)
+    if not cands:
+        return no_seam(f'the seam network marks no straight line (P >= {cfg.net_min_p})',
+                       NAME), {}
+    best = cands[0]
+    runner_up = cands[1] if len(cands) > 1 else None
+    min_len = cfg.min_length_frac * min(prob.shape)
+    if best.length < min_len:
+        return no_seam(f'the seam network\'s longest straight line is {best.length * factor:.0f}'
+                       f' px, shorter than the minimum joint ({min_len * factor:.0f} px)',
+                       NAME), {}
+    if runner_up is not None and runner_up.score >= _RIVAL * best.score:
+        return no_seam('the seam network marks two distinct straight lines of like evidence '
+                       f'(score ratio {runner_up.score / best.score:.2f} >= {_RIVAL}): which '
+                       'one is the joint is not known', NAME), {}
+    # the map's pixel centres: full = (map + 0.5) x factor - 0.5
+    ends = (np.array([best.p0, best.p1]) + 0.5) * factor - 0.5
+    # the map is coarse (a map pixel is several image pixels): the line the image shows there
+    gray, work = work_gray(image, cfg.line_work_size)
+    fine = refine(gray, (ends[0] + 0.5) / work - 0.5, (ends[1] + 0.5) / work - 0.5,
+                  max(2.0, _REFINE_SEARCH * factor / work))
+    if fine is not None:
+        ends = (np.array(fine[:2]) + 0.5) * work - 0.5
+    w_ends = (ends + 0.5) / work - 0.5
+    line = line_search.LineSearch(gray, cfg)
+    if line.drawn_on_one_plate(line_search.line_candidate(w_ends[0], w_ends[1], sigma=1.0)):
+        return no_seam('the seam network marks a line with the same surface on both sides '
+                       'past both ends: a marker or scratch line on one plate, not a joint',
+                       NAME), {}
+    poly = order_start_to_end(ends)
+    length = float(np.hypot(*(poly[1] - poly[0])))
+    features = net_features(best, runner_up, prob.shape)
+    features['n_refined'] = 0.0 if fine is None else 1.0
+    result = SeamResult(
+        found=True, polyline_px=poly, gap_px=0.0, orientation=classify_orientation(poly),
+        joint_type=JOINT_UNKNOWN, confidence=float(best.mean_p * best.frac), edges_px=(poly, poly),
+        detector=NAME, reason=f'the seam network marks a straight line over {length:.0f} px '
+                              f'(mean P {best.mean_p:.2f}); joint type not determined')
+    return result, features
+
+
+def candidate(image: np.ndarray, net: SeamNet, cfg) -> tuple[SeamResult, dict[str, float]]:
+    """find_seam's answer and its evidence: confidence.seam_evidence and net_features ({}
+    when none is found), what the detector's net model weighs (and is fitted on)."""
+    found, features = find_seam(image, net, cfg)
+    if not found.found:
+        return found, {}
+    evidence = seam_evidence(image, found)
+    evidence.update(features)
+    return found, evidence
+
+
+def track_seam(image: np.ndarray, prior: SeamResult, cfg) -> SeamResult:
+    """Re-measure a seam the net search found, along itself only (a still scene; no network
+    run): the image's own line within _TRACK_SEARCH [work px] of the prior (``refine``), its
+    extent kept. Not found when the image shows no straight line there (the caller searches
+    again)."""
+    gray, work = work_gray(image, cfg.line_work_size)
+    p0, p1 = ((np.asarray(p, float) + 0.5) / work - 0.5 for p in prior.polyline_px[[0, -1]])
+    fine = refine(gray, p0, p1, _TRACK_SEARCH)
+    if fine is None:
+        return no_seam('seam no longer seen along itself (no straight step or line within '
+                       f'{_TRACK_SEARCH} px of it)', NAME)
+    ends = (np.array(fine[:2]) + 0.5) * work - 0.5
+    return dataclasses.replace(prior, polyline_px=order_start_to_end(ends),
+                               orientation=classify_orientation(ends), edges_px=(ends, ends))
