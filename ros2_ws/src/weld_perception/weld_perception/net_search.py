@@ -180,7 +180,8 @@ def net_features(ridge: Ridge, runner_up: Ridge | None, map_shape: tuple[int, in
                  ) -> dict[str, float]:
     """What the evidence model weighs of a ridge: n_mean_p, n_frac [1], n_length [1 of the
     map's long side], n_rms [map px], n_rival [1] the next distinct ridge's score over this
-    one's (0 without one)."""
+    one's (0 without one). find_seam adds n_refined [0/1]: whether the image's own step or
+    line replaced the map's line (``refine``)."""
     return {'n_mean_p': ridge.mean_p, 'n_frac': ridge.frac,
             'n_length': ridge.length / float(max(map_shape)), 'n_rms': ridge.rms,
             'n_rival': runner_up.score / ridge.score if runner_up is not None else 0.0}
