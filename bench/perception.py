@@ -281,17 +281,19 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
     return out, lines
 
 
-def fit_boundary(n_seams: int, n_negatives: int, cache: str, evidence,
+def fit_boundary(n_seams: int, n_negatives: int, cache: str, evidence, net_evidence,
                  l2: float = BOUNDARY_L2):
     """Fit the boundary search's evidence model on the hard set's training half (even
-    indices) only: on each image where the gap and line searches give no seam the evidence
-    model accepts (where the detector runs the boundary search), every boundary candidate with
-    its evidence, right or not; logistic fit of right on confidence.BOUNDARY_MODEL_FEATURES."""
+    indices) only: on each image where the gap, line and net searches (the latter with
+    net_evidence) give no seam (where the detector runs the boundary search), every boundary
+    candidate with its evidence, right or not; logistic fit of right on
+    confidence.BOUNDARY_MODEL_FEATURES."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
     from weld_perception.confidence import BOUNDARY_MODEL_FEATURES, fit_evidence_model
     from weld_perception.seam_detector import DetectorConfig
-    detector = SeamDetector(DetectorConfig(boundary_search=False), evidence=evidence)
+    detector = SeamDetector(DetectorConfig(boundary_search=False), evidence=evidence,
+                            net_evidence=net_evidence)
     train, _ = hs.training_half(hs.hard_set(n_seams, n_negatives))
     samples, right, images = [], [], 0
     for spec in tqdm(train, desc='fit boundary (training half)', unit='image'):
@@ -318,7 +320,7 @@ def refit_boundary(n_seams: int, n_negatives: int, cache: str, path: pathlib.Pat
                                             save_confidence_map)
     evidence = load_evidence_model(path)
     net = load_evidence_model(path, key=NET_KEY)
-    boundary = fit_boundary(n_seams, n_negatives, cache, evidence, l2)
+    boundary = fit_boundary(n_seams, n_negatives, cache, evidence, net, l2)
     save_confidence_map(load_confidence_map(path), path, comment=MAP_COMMENT,
                         evidence=evidence, boundary=boundary, net=net)
     return evidence, boundary, net
@@ -405,9 +407,7 @@ def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Pat
     p = [model.probability(e) for e in evidence]
     cmap = fit_isotonic(p, right, what + ' (isotonic map of the evidence model\'s P)')
     net = fit_net(cache, model)
-    # the boundary search runs where the net search gives nothing: its candidates are those
-    save_confidence_map(cmap, path, comment=MAP_COMMENT, evidence=model, net=net)
-    boundary = fit_boundary(n_seams, n_negatives, cache, model)
+    boundary = fit_boundary(n_seams, n_negatives, cache, model, net)
     save_confidence_map(cmap, path, comment=MAP_COMMENT, evidence=model, boundary=boundary,
                         net=net)
     return model, boundary, net

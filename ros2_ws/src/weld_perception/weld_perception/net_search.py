@@ -129,17 +129,16 @@ def ridges(prob: np.ndarray, min_p: float, bridge_frac: float) -> list[Ridge]:
     return distinct_lines(found)
 
 
-def refine(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, search: float
+def refine(logi: np.ndarray, p0: np.ndarray, p1: np.ndarray, search: float
            ) -> tuple[np.ndarray, np.ndarray, float, str] | None:
     """The line the image itself shows within ``search`` [px] of p0 -> p1 (the map's line,
-    in the pixels of gray): per station (every 2 px), across the line, the position of the
-    steepest step of the log grey level and of the deepest dark line; a Huber line through
-    each; the one whose positions scatter least about their line. None when neither is
-    straight to a pixel (then the map's line stands).
+    in the pixels of logi, line_search.log_image of the work image): per station (every 2
+    px), across the line, the position of the steepest step of the log grey level and of the
+    deepest dark line; a Huber line through each; the one whose positions scatter least
+    about their line. None when neither is straight to a pixel (then the map's line stands).
 
     :return: (start, end) on the refined line, the RMS scatter [px] and 'step' or 'line'
     """
-    logi = np.log(gray.astype(np.float32) + 12.0)
     length = float(np.hypot(*(p1 - p0)))
     d = (p1 - p0) / max(length, 1e-9)
     n = np.array([-d[1], d[0]])
@@ -210,12 +209,12 @@ def find_seam(image: np.ndarray, net: SeamNet, cfg) -> tuple[SeamResult, dict[st
     ends = (np.array([best.p0, best.p1]) + 0.5) * factor - 0.5
     # the map is coarse (a map pixel is several image pixels): the line the image shows there
     gray, work = work_gray(image, cfg.line_work_size)
-    fine = refine(gray, (ends[0] + 0.5) / work - 0.5, (ends[1] + 0.5) / work - 0.5,
+    line = line_search.LineSearch(gray, cfg)
+    fine = refine(line.logi, (ends[0] + 0.5) / work - 0.5, (ends[1] + 0.5) / work - 0.5,
                   max(2.0, _REFINE_SEARCH * factor / work))
     if fine is not None:
         ends = (np.array(fine[:2]) + 0.5) * work - 0.5
     w_ends = (ends + 0.5) / work - 0.5
-    line = line_search.LineSearch(gray, cfg)
     if line.drawn_on_one_plate(line_search.line_candidate(w_ends[0], w_ends[1], sigma=1.0)):
         return no_seam('the seam network marks a line with the same surface on both sides '
                        'past both ends: a marker or scratch line on one plate, not a joint',
@@ -250,7 +249,7 @@ def track_seam(image: np.ndarray, prior: SeamResult, cfg) -> SeamResult:
     again)."""
     gray, work = work_gray(image, cfg.line_work_size)
     p0, p1 = ((np.asarray(p, float) + 0.5) / work - 0.5 for p in prior.polyline_px[[0, -1]])
-    fine = refine(gray, p0, p1, _TRACK_SEARCH)
+    fine = refine(line_search.log_image(gray), p0, p1, _TRACK_SEARCH)
     if fine is None:
         return no_seam('seam no longer seen along itself (no straight step or line within '
                        f'{_TRACK_SEARCH} px of it)', NAME)
