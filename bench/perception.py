@@ -38,6 +38,7 @@ import numpy as np
 from tqdm import tqdm
 
 from weld_sim import scene_renderer as sr
+from weld_sim.errors import SceneError
 from weld_perception import boundary_search, net_search
 from weld_perception.camera_model import load_camera_model
 from weld_perception.paper_pipeline import PaperPipeline
@@ -51,7 +52,7 @@ HARD_SEED = 12      # weld_sim.hard_scenes.HARD_SET_SEED (the set's default seed
 BOUNDARY_L2 = 3.0   # L2 penalty of the boundary model's fit (few right candidates to fit on)
 NET_L2 = 1.0        # L2 penalty of the net search model's fit
 NET_FIT_SEED = 1013  # the scenes the net search's model is fitted on (the network: 1012)
-NET_FIT_SEAMS, NET_FIT_NEGATIVES = 400, 80
+NET_FIT_SEAMS, NET_FIT_NEGATIVES = 800, 160
 MAP_COMMENT = ('written by tools/env.sh python bench/perception.py --fit-confidence (or '
                '--fit-boundary: the boundary model only); refit after a detector change')
 CONFIDENCE_MAP = pathlib.Path(__file__).resolve().parent.parent / 'ros2_ws' / 'src' \
@@ -331,7 +332,8 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
     """Fit the net search's evidence model on scenes of a seed of their own (NET_FIT_SEED, not
     the hard set's, nor the network's training seed): on each image where the gap and line
     searches give no seam the evidence model accepts (where the detector runs the net
-    search), its answer with its evidence, right or not; logistic fit of right on
+    search), its answer, and on each where they do and the network prefers another line
+    (net_search.check), that line; each with its evidence, right or not; logistic fit of right on
     confidence.NET_MODEL_FEATURES. Both halves of the hard set stay held out."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
@@ -341,23 +343,34 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
     detector = SeamDetector(DetectorConfig(net_search=False, boundary_search=False),
                             evidence=evidence)
     net = load_seam_net()
-    samples, right, images = [], [], 0
+    samples, right, images, unplaced = [], [], 0, 0
     for spec in tqdm(hs.hard_set(n_seams, n_negatives, seed=seed),
                      desc=f'fit net (seed {seed})', unit='image'):
-        frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
-        work, factor = work_image(frame.image, detector.config.work_max_side)
-        if detector._search(work).found:
+        try:
+            frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
+        except SceneError:
+            unplaced += 1                   # no camera placement shows its seam: no scene
             continue
+        work, factor = work_image(frame.image, detector.config.work_max_side)
+        classical = detector._search(work)
+        if classical.found:
+            checked = net_search.check(work, net, classical, detector.config)
+            if checked is None:
+                continue
+            result, ev = checked            # the line the network prefers to the classical one
+        else:
+            result, ev = net_search.candidate(work, net, detector.config)
         images += 1
-        result, ev = net_search.candidate(work, net, detector.config)
         if not result.found:
             continue
         size = (frame.image.shape[1], frame.image.shape[0])
         truth = frame.line_px if frame.has_seam else None
         samples.append(ev)
         right.append(detection_correct(rescaled(result, factor), truth, size))
-    what = (f'photo-like scenes of seed {seed} ({n_seams} seams, {n_negatives} negatives; '
-            f'not the hard set): the net search\'s answers on the {images} images it runs on, '
+    what = (f'photo-like scenes of seed {seed} ({n_seams} seams, {n_negatives} negatives, '
+            f'{unplaced} of them not placeable; not the hard set): the net search\'s answers '
+            f'and the lines it prefers to the other searches\' on the {images} images where it '
+            'gives one or the other, '
             f'{len(right)} found, {sum(right)} right (l2 {l2}); network trained on '
             f'{net.info["data"]["scenes"]} scenes of seed {net.info["data"]["scene_seed"]} '
             f'(data sha256 {net.info["data"]["sha256"][:12]})')

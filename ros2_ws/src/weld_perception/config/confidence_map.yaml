@@ -128,45 +128,47 @@ net_evidence:
   - d_near
   - d_far
   mean:
-  - 0.748694
-  - 0.961311
-  - 0.590881
-  - 0.370889
-  - 0.316785
-  - 0.927419
-  - 0.010701
-  - 1.201613
-  - 0.029616
-  - 0.492563
-  - 0.308073
-  - 0.316504
+  - 0.755781
+  - 0.962068
+  - 0.656713
+  - 0.37079
+  - 0.308259
+  - 0.945736
+  - 0.011479
+  - 1.073643
+  - 0.027725
+  - 0.472457
+  - 0.328576
+  - 0.333305
   scale:
-  - 0.09089
-  - 0.066749
-  - 0.275524
-  - 0.208353
-  - 0.17483
-  - 0.259447
-  - 0.048865
-  - 0.772301
-  - 0.020649
-  - 0.406177
-  - 0.278023
-  - 0.293861
+  - 0.08817
+  - 0.073069
+  - 0.270987
+  - 0.201936
+  - 0.22467
+  - 0.226537
+  - 0.08115
+  - 0.815548
+  - 0.017887
+  - 0.368237
+  - 0.290399
+  - 0.301718
   weights:
-  - 1.18172
-  - 0.152713
-  - 0.141394
-  - -0.100639
-  - -0.403566
-  - 0.007258
-  - -1.134938
-  - 0.221283
-  - -0.040798
-  - -0.514059
-  - 0.239836
-  - -0.613707
-  bias: 0.36091
-  fitted_on: 'photo-like scenes of seed 1013 (400 seams, 80 negatives; not the hard
-    set): the net search''s answers on the 306 images it runs on, 124 found, 72 right
-    (l2 1.0); network trained on 1710 scenes of seed 1012 (data sha256 0521af097e81)'
+  - 1.45298
+  - -0.672908
+  - 0.464751
+  - 0.004135
+  - -0.178381
+  - 0.404529
+  - -1.725119
+  - 0.015807
+  - 0.035427
+  - -0.744641
+  - 0.157961
+  - -0.202555
+  bias: 0.328915
+  fitted_on: 'photo-like scenes of seed 1013 (800 seams, 160 negatives, 1 of them
+    not placeable; not the hard set): the net search''s answers and the lines it prefers
+    to the other searches'' on the 634 images where it gives one or the other, 258
+    found, 153 right (l2 1.0); network trained on 1710 scenes of seed 1012 (data sha256
+    0521af097e81)'

@@ -10,8 +10,10 @@ import pytest
 
 from weld_perception import net_search, seam_net
 from weld_perception.camera_model import config_dir
+from weld_perception.confidence import EVIDENCE_FEATURES, EvidenceModel
 from weld_perception.seam_detector import DetectorConfig, SeamDetector
 from weld_perception.seam_metrics import line_match
+from weld_perception.seam_result import SeamResult
 
 
 class MapNet:
@@ -158,3 +160,90 @@ def test_touching_plates_without_a_dark_line_are_found_by_the_net_search_and_tra
     gone = net_search.track_seam(np.full((1024, 1280), 120, np.uint8), result,
                                  detector.config)
     assert not gone.found and 'no longer seen' in gone.reason
+
+
+def _constant(p: float, feature: str) -> EvidenceModel:
+    """An evidence model that gives P(right) p whatever it sees."""
+    return EvidenceModel(features=(feature,), mean=(0.0,), scale=(1.0,), weights=(0.0,),
+                         bias=math.log(p / (1.0 - p)))
+
+
+def _two_gaps(second_ends_at: int = 1280):
+    """Plates with two straight dark lines in a 1280 x 1024 image: a wide, dark gap across it
+    at v = 300 (what the gap search takes) and a narrower, fainter one at v = 700 from the
+    left border to u = second_ends_at (a marker line on the plate when that is inside)."""
+    rng = np.random.default_rng(4)
+    img = np.full((1024, 1280), 150.0) + rng.normal(0.0, 3.0, (1024, 1280))
+    img[296:305] = 40.0
+    img[697:702, :second_ends_at] = 90.0
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize('p_net, expect', [(0.95, 'net'), (0.3, 'none')])
+def test_a_line_the_network_marks_longer_and_more_strongly_replaces_the_gap_searchs(
+        p_net, expect):
+    image = _two_gaps()
+    # the map (factor 4): the fainter gap is a long strong ridge, the dark one a weaker one
+    prob = _ridge_map((256, 320), lines=(((2.0, 174.9), (317.0, 174.9), 0.95),
+                                         ((2.0, 74.9), (317.0, 74.9), 0.6)))
+    kept = SeamDetector(evidence=_constant(0.9, EVIDENCE_FEATURES[0]), net=MapNet(prob, 4.0),
+                        net_evidence=_constant(p_net, 'n_mean_p'))
+    alone = kept._verified(image, kept._detect_native(image))
+    assert alone.found and abs(alone.endpoints_px[1] - 300.0) < 2.0, alone.reason
+    result = kept.detect(image)
+    if expect == 'net':
+        assert result.found and result.detector == net_search.NAME, result.reason
+        assert abs(result.endpoints_px[1] - 699.0) < 2.0
+        assert abs(result.endpoints_px[3] - 699.0) < 2.0
+        assert result.confidence == pytest.approx(0.95)
+        assert 'preferred to the line' in result.reason
+    else:
+        assert not result.found
+        assert 'marks another line longer and more strongly' in result.reason
+        assert 'which one is the joint is not known' in result.reason
+    # the network agrees (the dark gap is its strongest ridge), or is not asked: the gap stands
+    agree = _ridge_map((256, 320), lines=(((2.0, 74.9), (317.0, 74.9), 0.95),
+                                          ((2.0, 174.9), (317.0, 174.9), 0.6)))
+    for detector in (SeamDetector(evidence=kept.evidence, net=MapNet(agree, 4.0),
+                                  net_evidence=kept.net_evidence),
+                     SeamDetector(DetectorConfig(net_check=False), evidence=kept.evidence,
+                                  net=MapNet(prob, 4.0), net_evidence=kept.net_evidence)):
+        same = detector.detect(image)
+        assert same.found and np.allclose(same.endpoints_px, alone.endpoints_px)
+
+
+def test_the_network_prefers_a_ridge_only_when_it_beats_the_answers_in_length_and_p():
+    def ridge(v, length, p):
+        return net_search.Ridge(p0=np.array([10.0, v]), p1=np.array([10.0 + length, v]),
+                                mean_p=p, frac=1.0, rms=0.1, width=2.0)
+
+    def answer(v):          # a found line at map row v, in image px (factor 4)
+        return SeamResult(found=True, polyline_px=np.array([[42.0, 4 * v + 1.5],
+                                                            [1002.0, 4 * v + 1.5]]))
+    strong, weak, short_strong = ridge(50, 280, 0.9), ridge(150, 250, 0.7), ridge(200, 100, 0.95)
+    cands = [strong, weak, short_strong]
+    assert net_search.preferred_ridge(cands, answer(150), 4.0, (256, 320)) == (strong, weak)
+    assert net_search.preferred_ridge(cands, answer(50), 4.0, (256, 320)) is None
+    # longer but fainter than the answer's ridge: no preference
+    assert net_search.preferred_ridge([ridge(50, 280, 0.6), weak], answer(150), 4.0,
+                                      (256, 320)) is None
+    # the answer on no ridge (the map does not see it), or 3 deg off but on it
+    assert net_search.preferred_ridge(cands, answer(100), 4.0, (256, 320)) is None
+    tilted = SeamResult(found=True, polyline_px=np.array([[42.0, 601.5], [1002.0, 651.8]]))
+    assert net_search.preferred_ridge(cands, tilted, 4.0, (256, 320)) == (strong, weak)
+
+
+def test_a_line_the_network_prefers_that_ends_inside_the_plate_leaves_the_answer():
+    """A marker line from the border to the middle of a plate: the network marks it strongly
+    (it does, on the standard scenes' marker), but a joint does not end inside a plate."""
+    image = _two_gaps(second_ends_at=900)
+    prob = _ridge_map((256, 320), lines=(((2.0, 174.9), (224.0, 174.9), 0.95),
+                                         ((2.0, 74.9), (317.0, 74.9), 0.55)))
+    detector = SeamDetector(evidence=_constant(0.9, EVIDENCE_FEATURES[0]),
+                            net=MapNet(prob, 4.0), net_evidence=_constant(0.95, 'n_mean_p'))
+    ridges = net_search.ridges(prob.astype(np.float32), 0.5, 0.12)
+    gap = detector._verified(image, detector._detect_native(image))
+    assert net_search.preferred_ridge(ridges, gap, 4.0, prob.shape) is not None
+    result = detector.detect(image)
+    assert result.found and result.detector == gap.detector, result.reason
+    assert np.allclose(result.endpoints_px, gap.endpoints_px)

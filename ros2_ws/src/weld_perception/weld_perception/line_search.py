@@ -295,8 +295,14 @@ class LineSearch:
         """True when the surface beside the line runs on unchanged past both of its ends.
 
         A line drawn or scratched on a plate ends inside it; a joint ends where a plate ends
-        or at the image border. Compared: the side levels of profiles beyond each end (from
-        2 to 10 % of the short side out) with those just inside, within 25 % (log 0.22).
+        or at the image border."""
+        return self.ends_on_plate(cand) == 2
+
+    def ends_on_plate(self, cand: _Candidate) -> int:
+        """How many of the line's ends (0, 1, 2) lie inside a plate: the surface beside the
+        line runs on unchanged past that end. An end at the image border gives no evidence
+        (0 for it). Compared: the side levels of profiles beyond each end (from 2 to 10 % of
+        the short side out) with those just inside, within 25 % (log 0.22).
         """
         d = (cand.p1 - cand.p0) / max(cand.length, 1e-9)
         reach = 0.1 * self.short
@@ -307,12 +313,12 @@ class LineSearch:
             seg_out = clip_to_image(out_a, sign * d, self.w, self.h, 2.0)
             if seg_out is None or float(np.hypot(*(seg_out[1] - seg_out[0]))) < 0.5 * (
                     reach - 0.02 * self.short) or not self._inside(out_b):
-                return False                    # this end is at the border: no evidence
+                continue                        # this end is at the border: no evidence
             sides_out = self.profiles(out_a, out_b, cand.sigma)[5]
             sides_in = self.profiles(in_a, in_b, cand.sigma)[5]
             diff = np.abs(np.median(sides_out, axis=0) - np.median(sides_in, axis=0))
             ends_inside += bool(np.all(diff <= 0.22))
-        return ends_inside == 2
+        return ends_inside
 
     def clutter(self, cand: _Candidate) -> float:
         """[1] The largest fraction of confirming profiles along four lines parallel to the

@@ -13,6 +13,10 @@
    steepest step and the deepest dark line near the ridge are located in the image itself
    (``refine``) and the straighter of the two replaces the map's line; a line with the same
    surface on both sides past both ends (a marker or scratch on one plate) is refused.
+6. *Check of another search's answer* (``check``): when the line the gap or line search
+   found lies on a ridge of the map, and another ridge beats it both in length x mean P and
+   in mean P, the map prefers that other line (a plate's outer edge or a fillet's upright
+   plate top edge taken for the joint); its seam is returned for the detector to weigh.
 
 Pixel coordinates: ``u`` right, ``v`` down, origin at the centre of the top-left pixel [px].
 """
@@ -43,6 +47,8 @@ _REFINE_SEARCH = 1.5        # [map px] the image's own line is looked for this f
 _TRACK_SEARCH = 2.0         # [work px] how far a still seam is looked for across itself
 _RIVAL = 0.6                # a second distinct ridge with this share of the best's evidence
 #                             makes the choice unknown
+_SAME_DEG = 4.0             # [deg] a found line within this angle of a ridge ...
+_SAME_FRAC = 0.02           # [1] ... and this near it (of the map's long side) lies on it
 
 
 @dataclasses.dataclass
@@ -205,8 +211,19 @@ def find_seam(image: np.ndarray, net: SeamNet, cfg) -> tuple[SeamResult, dict[st
         return no_seam('the seam network marks two distinct straight lines of like evidence '
                        f'(score ratio {runner_up.score / best.score:.2f} >= {_RIVAL}): which '
                        'one is the joint is not known', NAME), {}
+    return seam_of(image, best, runner_up, prob.shape, factor, cfg)
+
+
+def seam_of(image: np.ndarray, ridge: Ridge, runner_up: Ridge | None,
+            map_shape: tuple[int, int], factor: float, cfg, ends_may_lie_on_plate=True
+            ) -> tuple[SeamResult, dict[str, float]]:
+    """The seam a ridge of the map (``factor`` image px per map px) marks, on the image's own
+    step or line (``refine``), and its net_features; no seam when that line has the same
+    surface on both sides past both ends (past either end unless ends_may_lie_on_plate: a
+    ridge often stops short of the joint's end where glare hides it, but a line to replace
+    another search's must not)."""
     # the map's pixel centres: full = (map + 0.5) x factor - 0.5
-    ends = (np.array([best.p0, best.p1]) + 0.5) * factor - 0.5
+    ends = (np.array([ridge.p0, ridge.p1]) + 0.5) * factor - 0.5
     # the map is coarse (a map pixel is several image pixels): the line the image shows there
     gray, work = work_gray(image, cfg.line_work_size)
     line = line_search.LineSearch(gray, cfg)
@@ -215,26 +232,75 @@ def find_seam(image: np.ndarray, net: SeamNet, cfg) -> tuple[SeamResult, dict[st
     if fine is not None:
         ends = (np.array(fine[:2]) + 0.5) * work - 0.5
     w_ends = (ends + 0.5) / work - 0.5
-    if line.drawn_on_one_plate(line_search.line_candidate(w_ends[0], w_ends[1], sigma=1.0)):
-        return no_seam('the seam network marks a line with the same surface on both sides '
-                       'past both ends: a marker or scratch line on one plate, not a joint',
-                       NAME), {}
+    on_plate = line.ends_on_plate(line_search.line_candidate(w_ends[0], w_ends[1], sigma=1.0))
+    if on_plate == 2 or (on_plate and not ends_may_lie_on_plate):
+        return no_seam(f'the seam network marks a line with the same surface on both sides '
+                       f'past {"both ends" if on_plate == 2 else "one end"}: a marker or '
+                       'scratch line on one plate, not a joint', NAME), {}
     poly = order_start_to_end(ends)
     length = float(np.hypot(*(poly[1] - poly[0])))
-    features = net_features(best, runner_up, prob.shape)
+    features = net_features(ridge, runner_up, map_shape)
     features['n_refined'] = 0.0 if fine is None else 1.0
     result = SeamResult(
         found=True, polyline_px=poly, gap_px=0.0, orientation=classify_orientation(poly),
-        joint_type=JOINT_UNKNOWN, confidence=float(best.mean_p * best.frac), edges_px=(poly, poly),
-        detector=NAME, reason=f'the seam network marks a straight line over {length:.0f} px '
-                              f'(mean P {best.mean_p:.2f}); joint type not determined')
+        joint_type=JOINT_UNKNOWN, confidence=float(ridge.mean_p * ridge.frac),
+        edges_px=(poly, poly), detector=NAME,
+        reason=f'the seam network marks a straight line over {length:.0f} px (mean P '
+               f'{ridge.mean_p:.2f}); joint type not determined')
     return result, features
+
+
+def preferred_ridge(cands: list[Ridge], answer: SeamResult, factor: float,
+                    map_shape: tuple[int, int]) -> tuple[Ridge, Ridge] | None:
+    """(the ridge the map prefers to a found answer, the answer's own ridge), or None when it
+    prefers none: the answer (image px; ``factor`` image px per map px) lies on a ridge
+    (within _SAME_DEG, its middle within _SAME_FRAC of the map's long side) and another
+    ridge beats that one both in score (length x mean P) and in mean P. None too when the
+    answer lies on no ridge (the map does not see it: no opinion)."""
+    a = (np.asarray(answer.polyline_px, float)[[0, -1]] + 0.5) / factor - 0.5
+    da = (a[1] - a[0]) / max(float(np.hypot(*(a[1] - a[0]))), 1e-9)
+    mid = a.mean(axis=0)
+    own = None
+    for c in cands:
+        dc = (c.p1 - c.p0) / max(c.length, 1e-9)
+        if abs(da @ dc) >= math.cos(math.radians(_SAME_DEG)) and \
+                abs((mid - c.p0) @ np.array([-dc[1], dc[0]])) <= _SAME_FRAC * max(map_shape):
+            own = c
+            break
+    if own is None:
+        return None
+    better = [c for c in cands if c.score > own.score and c.mean_p > own.mean_p]
+    return (better[0], own) if better else None
+
+
+def check(image: np.ndarray, net: SeamNet, answer: SeamResult, cfg
+          ) -> tuple[SeamResult, dict[str, float]] | None:
+    """The network's view of another search's answer in the same image: None when its map
+    prefers no other line (``preferred_ridge``); else the seam of the line it prefers, with
+    its evidence (as ``candidate``; the answer's ridge is its runner-up), or no seam when that
+    line is shorter than the minimum joint or ends inside a plate."""
+    prob, factor = net.probability(image)
+    preferred = preferred_ridge(ridges(prob, cfg.net_min_p, cfg.bridge_frac), answer, factor,
+                                prob.shape)
+    if preferred is None:
+        return None
+    ridge, own = preferred
+    min_len = cfg.min_length_frac * min(prob.shape)
+    if ridge.length < min_len:
+        return no_seam(f'the seam network prefers a line of {ridge.length * factor:.0f} px, '
+                       f'shorter than the minimum joint ({min_len * factor:.0f} px)', NAME), {}
+    return _with_evidence(image, *seam_of(image, ridge, own, prob.shape, factor, cfg,
+                                          ends_may_lie_on_plate=False))
 
 
 def candidate(image: np.ndarray, net: SeamNet, cfg) -> tuple[SeamResult, dict[str, float]]:
     """find_seam's answer and its evidence: confidence.seam_evidence and net_features ({}
     when none is found), what the detector's net model weighs (and is fitted on)."""
-    found, features = find_seam(image, net, cfg)
+    return _with_evidence(image, *find_seam(image, net, cfg))
+
+
+def _with_evidence(image: np.ndarray, found: SeamResult, features: dict[str, float]
+                   ) -> tuple[SeamResult, dict[str, float]]:
     if not found.found:
         return found, {}
     evidence = seam_evidence(image, found)

@@ -24,7 +24,7 @@ _FILTER = {name: p.default for name, p in
 #: seam_detector parameters that are DetectorConfig fields of the same name.
 DETECTOR_FIELDS = ('polarity', 'max_gap_px', 'min_length_frac', 'min_contrast',
                    'coarse_contrast', 'station_step_px', 'coarse_size', 'min_evidence',
-                   'net_search', 'min_net_evidence', 'boundary_search',
+                   'net_search', 'net_check', 'min_net_evidence', 'boundary_search',
                    'min_boundary_evidence')
 
 #: seam_detector parameter -> TrackerConfig field (seam tracking during the weld); the
@@ -89,6 +89,12 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
             'when the gap and line searches find nothing: the seam network\'s map of the '
             'joint (config/seam_net.onnx through cv2.dnn; touching plates, fillet corners, '
             'gaps below a pixel; about 35 ms more per 1280x1024 frame without a seam)'),
+    boolean('net_check', _DETECTOR['net_check'],
+            'the seam network checks the line the gap or line search found: where its map '
+            'marks another line longer and more strongly (a plate edge against the table, a '
+            "fillet's upright plate top edge), that line is reported when its P(right) is "
+            'at least min_net_evidence, else no seam (about 30 ms more per search that finds '
+            'a line; tracking a found seam runs no network)'),
     double('min_net_evidence', _DETECTOR['min_net_evidence'], '1', 0.0, 1.0,
            "a line of the seam network whose P(right) (its evidence model in "
            "config/confidence_map.yaml) is lower is not reported"),

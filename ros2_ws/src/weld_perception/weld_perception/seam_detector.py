@@ -18,7 +18,11 @@ Pure module (OpenCV and numpy, no rclpy); the node, the CLI and the benchmark ca
   (``net_search.refine``: the image's own step or line there) and against a line drawn on one
   plate; reported when its P(right) under its own evidence model is at least
   ``min_net_evidence``. Used when neither search above gives a seam the evidence model
-  accepts: touching plates, fillet corners, gaps blurred below a pixel.
+  accepts: touching plates, fillet corners, gaps blurred below a pixel. The same map checks
+  the answer of the searches above (``net_check``): where it marks another line longer and
+  more strongly (the gap or line search took a plate's outer edge against the table or a
+  fillet's upright plate top edge for the joint), that line is reported instead when its
+  P(right) is at least ``min_net_evidence``, and no seam when it is not.
 - ``boundary_search``: touching plates and fillet corners, where the joint is no dark line but
   a straight sharp step of brightness between two surfaces. Used when none of the searches
   above gives a seam; of its candidates the one with the highest P(right)
@@ -93,6 +97,8 @@ class DetectorConfig:
     # the learned map (seam_net, net_search), when the gap and line searches give no seam the
     # evidence model accepts; before the boundary search
     net_search: bool = True           # try it at all (needs config/seam_net.onnx)
+    net_check: bool = True            # the network checks the gap and line searches' answer
+    # (net_search.check): a line it prefers replaces it, or no seam when that line is weak
     net_min_p: float = 0.5            # [0..1] a map pixel with this P(joint) is on the seam
     min_net_evidence: float = 0.6     # [0..1] a ridge with a lower P(right) is not reported
 
@@ -154,11 +160,12 @@ class SeamDetector:
         return rescaled(self._search(work), factor)
 
     def _search(self, image: np.ndarray) -> SeamResult:
-        """The gap and line searches, verified; then the net search; the boundary search
-        when they all give nothing."""
+        """The gap and line searches, verified and checked by the network; then the net
+        search; the boundary search when they all give nothing."""
         result = self._verified(image, self._detect_native(image))
         if result.found:
-            return result
+            return self._checked(image, result) if self.config.net_check and \
+                self.net is not None else result
         if self.net is not None:
             learned = self._learned(image)
             if learned.found:
@@ -183,6 +190,31 @@ class SeamDetector:
                            f'joint is weak: P(right) {p:.2f} < min_net_evidence '
                            f'{self.config.min_net_evidence}', self.name)
         return dataclasses.replace(found, confidence=p)
+
+    def _checked(self, image: np.ndarray, result: SeamResult) -> SeamResult:
+        """The gap or line search's answer, unless the seam network prefers another line
+        (net_search.check: a plate's outer edge or a fillet's upright plate top edge is
+        often the darkest, longest line in view) that may be a joint: then that line when its
+        P(right) is at least min_net_evidence, else no seam (which one is the joint is not
+        known). A preferred line that is no joint (it ends inside a plate: a marker) leaves
+        the answer as it is."""
+        checked = net_search.check(image, self.net, result, self.config)
+        if checked is None:
+            return result
+        found, evidence = checked
+        if not found.found:             # the line it prefers is no joint (a marker, short)
+            return result
+        p = self.net_evidence.probability(evidence)
+        if p < self.config.min_net_evidence:
+            return no_seam(f'{result.detector} found a line (P(right) {result.confidence:.2f})'
+                           ', but the seam network marks another line longer and more '
+                           f'strongly, whose evidence is weak too: P(right) {p:.2f} < '
+                           f'min_net_evidence {self.config.min_net_evidence}; which one is '
+                           'the joint is not known', self.name)
+        return dataclasses.replace(found, confidence=p,
+                                   reason=f'{found.reason}; preferred to the line '
+                                          f'{result.detector} found (P(right) '
+                                          f'{result.confidence:.2f})')
 
     def boundary_candidates(self, image: np.ndarray) -> list[tuple[SeamResult, dict]]:
         """The boundary search's candidates in an image of at most ``work_max_side`` px, each
