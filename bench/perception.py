@@ -332,8 +332,9 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
     """Fit the net search's evidence model on scenes of a seed of their own (NET_FIT_SEED, not
     the hard set's, nor the network's training seed): on each image where the gap and line
     searches give no seam the evidence model accepts (where the detector runs the net
-    search), its answer, and on each where they do and the network prefers another line
-    (net_search.check), that line; each with its evidence, right or not; logistic fit of right on
+    search), each of its contending lines, and on each where they do and the network prefers
+    another line (net_search.check), that line; each with its evidence, right or not;
+    logistic fit of right on
     confidence.NET_MODEL_FEATURES. Both halves of the hard set stay held out."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
@@ -357,21 +358,21 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
             checked = net_search.check(work, net, classical, detector.config)
             if checked is None:
                 continue
-            result, ev = checked            # the line the network prefers to the classical one
+            # the line the network prefers to the classical one
+            found = [checked] if checked[0].found else []
         else:
-            result, ev = net_search.candidate(work, net, detector.config)
+            found, _ = net_search.candidates(work, net, detector.config)
         images += 1
-        if not result.found:
-            continue
         size = (frame.image.shape[1], frame.image.shape[0])
         truth = frame.line_px if frame.has_seam else None
-        samples.append(ev)
-        right.append(detection_correct(rescaled(result, factor), truth, size))
+        for result, ev in found:
+            samples.append(ev)
+            right.append(detection_correct(rescaled(result, factor), truth, size))
     what = (f'photo-like scenes of seed {seed} ({n_seams} seams, {n_negatives} negatives, '
-            f'{unplaced} of them not placeable; not the hard set): the net search\'s answers '
-            f'and the lines it prefers to the other searches\' on the {images} images where it '
-            'gives one or the other, '
-            f'{len(right)} found, {sum(right)} right (l2 {l2}); network trained on '
+            f'{unplaced} of them not placeable; not the hard set): the net search\'s '
+            f'contending lines and the lines it prefers to the other searches\' on the '
+            f'{images} images where it gives one or the other, '
+            f'{len(right)} lines, {sum(right)} right (l2 {l2}); network trained on '
             f'{net.info["data"]["scenes"]} scenes of seed {net.info["data"]["scene_seed"]} '
             f'(data sha256 {net.info["data"]["sha256"][:12]})')
     return fit_evidence_model(samples, right, what, l2=l2, features=NET_MODEL_FEATURES)

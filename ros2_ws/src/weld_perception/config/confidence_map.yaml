@@ -128,47 +128,47 @@ net_evidence:
   - d_near
   - d_far
   mean:
-  - 0.755781
-  - 0.962068
-  - 0.656713
-  - 0.37079
-  - 0.308259
-  - 0.945736
-  - 0.011479
-  - 1.073643
-  - 0.027725
-  - 0.472457
-  - 0.328576
-  - 0.333305
+  - 0.729106
+  - 0.947429
+  - 0.555592
+  - 0.425176
+  - 0.772186
+  - 0.886878
+  - 0.016359
+  - 1.232278
+  - 0.030302
+  - 0.556064
+  - 0.367519
+  - 0.382112
   scale:
-  - 0.08817
-  - 0.073069
-  - 0.270987
-  - 0.201936
-  - 0.22467
-  - 0.226537
-  - 0.08115
-  - 0.815548
-  - 0.017887
-  - 0.368237
-  - 0.290399
-  - 0.301718
+  - 0.091326
+  - 0.087928
+  - 0.263158
+  - 0.286287
+  - 0.456363
+  - 0.316742
+  - 0.096678
+  - 0.769154
+  - 0.023123
+  - 0.454387
+  - 0.306159
+  - 0.324047
   weights:
-  - 1.45298
-  - -0.672908
-  - 0.464751
-  - 0.004135
-  - -0.178381
-  - 0.404529
-  - -1.725119
-  - 0.015807
-  - 0.035427
-  - -0.744641
-  - 0.157961
-  - -0.202555
-  bias: 0.328915
+  - 1.485088
+  - -0.6289
+  - 0.451828
+  - -0.110706
+  - -0.482026
+  - 0.346421
+  - -1.85412
+  - 0.384706
+  - -0.136942
+  - -0.566494
+  - 0.049053
+  - -0.031037
+  bias: -1.027532
   fitted_on: 'photo-like scenes of seed 1013 (800 seams, 160 negatives, 1 of them
-    not placeable; not the hard set): the net search''s answers and the lines it prefers
-    to the other searches'' on the 634 images where it gives one or the other, 258
-    found, 153 right (l2 1.0); network trained on 1710 scenes of seed 1012 (data sha256
-    0521af097e81)'
+    not placeable; not the hard set): the net search''s contending lines and the lines
+    it prefers to the other searches'' on the 634 images where it gives one or the
+    other, 663 lines, 249 right (l2 1.0); network trained on 1710 scenes of seed 1012
+    (data sha256 0521af097e81)'

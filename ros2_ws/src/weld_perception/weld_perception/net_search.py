@@ -6,9 +6,11 @@
    within ``_ACROSS`` px and the centroid of P around it. A station is *on* when that largest
    P is at least ``net_min_p``; the seam is the longest run of stations on (breaks up to
    ``bridge_frac`` of the short side), refitted twice (Huber) through the centroids of the run.
-4. *Choice*: by length x mean P on the run. A ridge shorter than the minimum joint is refused,
-   and so is the answer when a second distinct ridge has nearly as much evidence (only one of
-   them can be the joint). ``net_features`` are what the detector's evidence model weighs.
+4. *Contenders*: the strongest ridge by length x mean P on the run, and every distinct ridge
+   with at least _RIVAL of its score; a ridge shorter than the minimum joint is refused.
+   ``net_features`` (among them n_rival: the strongest other ridge's score over this one's)
+   are what the detector's evidence model weighs to choose among them: only one can be the
+   joint, and when two each look like it the detector reports none.
 5. *The image's own line*: the map is coarse (a map pixel is several image pixels), so the
    steepest step and the deepest dark line near the ridge are located in the image itself
    (``refine``) and the straighter of the two replaces the map's line; a line with the same
@@ -184,34 +186,42 @@ def refine(logi: np.ndarray, p0: np.ndarray, p1: np.ndarray, search: float
 def net_features(ridge: Ridge, runner_up: Ridge | None, map_shape: tuple[int, int]
                  ) -> dict[str, float]:
     """What the evidence model weighs of a ridge: n_mean_p, n_frac [1], n_length [1 of the
-    map's long side], n_rms [map px], n_rival [1] the next distinct ridge's score over this
-    one's (0 without one). find_seam adds n_refined [0/1]: whether the image's own step or
-    line replaced the map's line (``refine``)."""
+    map's long side], n_rms [map px], n_rival [1] the strongest other distinct ridge's score
+    over this one's (0 without one; above 1 when that one is stronger). seam_of adds
+    n_refined [0/1]: whether the image's own step or line replaced the map's line
+    (``refine``)."""
     return {'n_mean_p': ridge.mean_p, 'n_frac': ridge.frac,
             'n_length': ridge.length / float(max(map_shape)), 'n_rms': ridge.rms,
             'n_rival': runner_up.score / ridge.score if runner_up is not None else 0.0}
 
 
-def find_seam(image: np.ndarray, net: SeamNet, cfg) -> tuple[SeamResult, dict[str, float]]:
-    """The seam of the map of one image (mono8 or bgr8), in the image's pixels, and its
-    net_features ({} when none is found)."""
+def find_seams(image: np.ndarray, net: SeamNet, cfg
+               ) -> tuple[list[tuple[SeamResult, dict[str, float]]], str]:
+    """The seams the map of one image (mono8 or bgr8) may mark, in the image's pixels, each
+    with its net_features, and why there is none when the list is empty: the strongest
+    ridge and every distinct ridge with at least _RIVAL of its score (length x mean P), each
+    at least the minimum joint long and not drawn on one plate (``seam_of``). Which of
+    several is the joint is for the evidence model to weigh (n_rival)."""
     prob, factor = net.probability(image)
     cands = ridges(prob, cfg.net_min_p, cfg.bridge_frac)
     if not cands:
-        return no_seam(f'the seam network marks no straight line (P >= {cfg.net_min_p})',
-                       NAME), {}
-    best = cands[0]
-    runner_up = cands[1] if len(cands) > 1 else None
+        return [], f'the seam network marks no straight line (P >= {cfg.net_min_p})'
     min_len = cfg.min_length_frac * min(prob.shape)
-    if best.length < min_len:
-        return no_seam(f'the seam network\'s longest straight line is {best.length * factor:.0f}'
-                       f' px, shorter than the minimum joint ({min_len * factor:.0f} px)',
-                       NAME), {}
-    if runner_up is not None and runner_up.score >= _RIVAL * best.score:
-        return no_seam('the seam network marks two distinct straight lines of like evidence '
-                       f'(score ratio {runner_up.score / best.score:.2f} >= {_RIVAL}): which '
-                       'one is the joint is not known', NAME), {}
-    return seam_of(image, best, runner_up, prob.shape, factor, cfg)
+    if cands[0].length < min_len:
+        return [], (f'the seam network\'s longest straight line is '
+                    f'{cands[0].length * factor:.0f} px, shorter than the minimum joint '
+                    f'({min_len * factor:.0f} px)')
+    found, reason = [], ''
+    for ridge in cands:
+        if ridge.score < _RIVAL * cands[0].score or ridge.length < min_len:
+            continue
+        strongest_other = next((c for c in cands if c is not ridge), None)
+        seam, features = seam_of(image, ridge, strongest_other, prob.shape, factor, cfg)
+        if seam.found:
+            found.append((seam, features))
+        else:
+            reason = reason or seam.reason
+    return found, reason
 
 
 def seam_of(image: np.ndarray, ridge: Ridge, runner_up: Ridge | None,
@@ -293,10 +303,12 @@ def check(image: np.ndarray, net: SeamNet, answer: SeamResult, cfg
                                           ends_may_lie_on_plate=False))
 
 
-def candidate(image: np.ndarray, net: SeamNet, cfg) -> tuple[SeamResult, dict[str, float]]:
-    """find_seam's answer and its evidence: confidence.seam_evidence and net_features ({}
-    when none is found), what the detector's net model weighs (and is fitted on)."""
-    return _with_evidence(image, *find_seam(image, net, cfg))
+def candidates(image: np.ndarray, net: SeamNet, cfg
+               ) -> tuple[list[tuple[SeamResult, dict[str, float]]], str]:
+    """find_seams' seams, each with its evidence: confidence.seam_evidence and net_features,
+    what the detector's net model weighs (and is fitted on); and why there is none."""
+    found, reason = find_seams(image, net, cfg)
+    return [_with_evidence(image, seam, features) for seam, features in found], reason
 
 
 def _with_evidence(image: np.ndarray, found: SeamResult, features: dict[str, float]

@@ -179,17 +179,11 @@ class SeamDetector:
         return no_seam(f'{result.reason}; boundary search: {boundary.reason}', self.name)
 
     def _learned(self, image: np.ndarray) -> SeamResult:
-        """The seam network's straight ridge, when its P(right) is at least
-        min_net_evidence."""
-        found, evidence = net_search.candidate(image, self.net, self.config)
-        if not found.found:
-            return found
-        p = self.net_evidence.probability(evidence)
-        if p < self.config.min_net_evidence:
-            return no_seam(f'the seam network marks a line, but the evidence that it is the '
-                           f'joint is weak: P(right) {p:.2f} < min_net_evidence '
-                           f'{self.config.min_net_evidence}', self.name)
-        return dataclasses.replace(found, confidence=p)
+        """Of the seam network's lines, the one with the highest P(right), when that is at
+        least min_net_evidence and no other of them reaches it too."""
+        found, reason = net_search.candidates(image, self.net, self.config)
+        return self._most_likely(found, self.net_evidence, self.config.min_net_evidence,
+                                 'min_net_evidence', 'lines of the seam network', reason)
 
     def _checked(self, image: np.ndarray, result: SeamResult) -> SeamResult:
         """The gap or line search's answer, unless the seam network prefers another line
@@ -235,25 +229,32 @@ class SeamDetector:
     def _boundary(self, image: np.ndarray) -> SeamResult:
         """The boundary with the highest P(right), when that is at least
         min_boundary_evidence and no other distinct boundary's is."""
-        cfg = self.config
         found, reason = self._boundary_candidates(image)
+        return self._most_likely(found, self.boundary_evidence,
+                                 self.config.min_boundary_evidence, 'min_boundary_evidence',
+                                 'straight boundaries between surfaces', reason)
+
+    def _most_likely(self, found: list[tuple[SeamResult, dict]], model: EvidenceModel,
+                     threshold: float, threshold_name: str, what: str, reason: str
+                     ) -> SeamResult:
+        """Of a search's candidates (each with its evidence), the one with the highest P(right)
+        under model, when that is at least threshold and no other's is: only one of them can
+        be the joint (a fillet's corner and its upright plate's top edge look alike, as do a
+        joint and a plate's outer edge), which one is not known, and a wrong one is welded
+        bare plate."""
         if not found:
             return no_seam(reason, self.name)
-        scored = sorted(((self.boundary_evidence.probability(ev), r) for r, ev in found),
-                        key=lambda s: -s[0])
+        scored = sorted(((model.probability(ev), r) for r, ev in found), key=lambda s: -s[0])
         p, best = scored[0]
-        if len(scored) > 1 and scored[1][0] >= cfg.min_boundary_evidence:
-            # only one of them can be the joint (a fillet's corner and its upright plate's top
-            # edge look alike): which one is not known, and a wrong one is welded bare plate
-            return no_seam(f'two distinct straight boundaries each look like a joint (P(right) '
-                           f'{p:.2f} and {scored[1][0]:.2f} >= min_boundary_evidence '
-                           f'{cfg.min_boundary_evidence}): which one is the joint is not known',
-                           self.name)
-        if p < cfg.min_boundary_evidence:
-            return no_seam(f'{len(found)} straight boundaries between surfaces, but the evidence '
-                           f'that one is a joint is weak: best P(right) {p:.2f} < '
-                           f'min_boundary_evidence {cfg.min_boundary_evidence} (a plate edge '
-                           'against the table or a shading boundary looks so)', self.name)
+        if len(scored) > 1 and scored[1][0] >= threshold:
+            return no_seam(f'two distinct {what} each look like a joint (P(right) '
+                           f'{p:.2f} and {scored[1][0]:.2f} >= {threshold_name} {threshold}): '
+                           'which one is the joint is not known', self.name)
+        if p < threshold:
+            return no_seam(f'{what}: {len(found)} found, but the evidence that one is a '
+                           f'joint is weak: best P(right) {p:.2f} < {threshold_name} '
+                           f'{threshold} (a plate edge against the table or a shading boundary '
+                           'looks so)', self.name)
         return dataclasses.replace(best, confidence=p)
 
     def _verified(self, image: np.ndarray, result: SeamResult) -> SeamResult:
