@@ -263,9 +263,10 @@ def test_the_network_prefers_a_ridge_only_when_it_beats_the_answers_in_length_an
     assert net_search.preferred_ridge(cands, tilted, 4.0, (256, 320)) == (strong, weak)
 
 
-def test_a_line_the_network_prefers_that_ends_inside_the_plate_leaves_the_answer():
+def test_a_line_the_network_prefers_that_runs_into_a_plate_leaves_the_joint_unknown():
     """A marker line from the border to the middle of a plate: the network marks it strongly
-    (it does, on the standard scenes' marker), but a joint does not end inside a plate."""
+    (it does, on a crop of the standard scenes' marker), and a line that the plate's surface
+    runs on past is a marker or a joint that ends where one plate does: no answer."""
     image = _two_gaps(second_ends_at=900)
     prob = _ridge_map((256, 320), lines=(((2.0, 174.9), (224.0, 174.9), 0.95),
                                          ((2.0, 74.9), (317.0, 74.9), 0.55)))
@@ -273,7 +274,7 @@ def test_a_line_the_network_prefers_that_ends_inside_the_plate_leaves_the_answer
                             net=MapNet(prob, 4.0), net_evidence=_constant(0.95, 'n_mean_p'))
     ridges = net_search.ridges(prob.astype(np.float32), 0.5, 0.12)
     gap = detector._verified(image, detector._detect_native(image))
-    assert net_search.preferred_ridge(ridges, gap, 4.0, prob.shape) is not None
+    assert gap.found and net_search.preferred_ridge(ridges, gap, 4.0, prob.shape) is not None
     result = detector.detect(image)
-    assert result.found and result.detector == gap.detector, result.reason
-    assert np.allclose(result.endpoints_px, gap.endpoints_px)
+    assert not result.found
+    assert 'runs into a plate past one end' in result.reason, result.reason

@@ -286,19 +286,18 @@ def preferred_ridge(cands: list[Ridge], answer: SeamResult, factor: float,
 def check(image: np.ndarray, net: SeamNet, answer: SeamResult, cfg
           ) -> tuple[SeamResult, dict[str, float]] | None:
     """The network's view of another search's answer in the same image: None when its map
-    prefers no other line (``preferred_ridge``); else the seam of the line it prefers, with
-    its evidence (as ``candidate``; the answer's ridge is its runner-up), or no seam when that
-    line is shorter than the minimum joint or ends inside a plate."""
+    prefers no other line (``preferred_ridge``) or only one shorter than the minimum joint;
+    else the seam of the line it prefers, with its evidence (as ``candidates``; the answer's
+    ridge is its runner-up), or no seam when that line ends inside a plate (the reason says
+    so)."""
     prob, factor = net.probability(image)
     preferred = preferred_ridge(ridges(prob, cfg.net_min_p, cfg.bridge_frac), answer, factor,
                                 prob.shape)
     if preferred is None:
         return None
     ridge, own = preferred
-    min_len = cfg.min_length_frac * min(prob.shape)
-    if ridge.length < min_len:
-        return no_seam(f'the seam network prefers a line of {ridge.length * factor:.0f} px, '
-                       f'shorter than the minimum joint ({min_len * factor:.0f} px)', NAME), {}
+    if ridge.length < cfg.min_length_frac * min(prob.shape):
+        return None                     # shorter than the minimum joint: it is no joint
     return _with_evidence(image, *seam_of(image, ridge, own, prob.shape, factor, cfg,
                                           ends_may_lie_on_plate=False))
 

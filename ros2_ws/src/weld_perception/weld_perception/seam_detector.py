@@ -188,21 +188,24 @@ class SeamDetector:
     def _checked(self, image: np.ndarray, result: SeamResult) -> SeamResult:
         """The gap or line search's answer, unless the seam network prefers another line
         (net_search.check: a plate's outer edge or a fillet's upright plate top edge is
-        often the darkest, longest line in view) that may be a joint: then that line when its
-        P(right) is at least min_net_evidence, else no seam (which one is the joint is not
-        known). A preferred line that is no joint (it ends inside a plate: a marker) leaves
-        the answer as it is."""
+        often the darkest, longest line in view): then that line when its P(right) is at
+        least min_net_evidence, else no seam (which one is the joint is not known); no seam
+        too when that line runs into a plate past one end (a marker line, or a joint that
+        ends where one plate does). A preferred line shorter than the minimum joint is no
+        joint: the answer stands."""
         checked = net_search.check(image, self.net, result, self.config)
         if checked is None:
             return result
         found, evidence = checked
-        if not found.found:             # the line it prefers is no joint (a marker, short)
-            return result
+        doubt = (f'{result.detector} found a line (P(right) {result.confidence:.2f}), but the '
+                 'seam network marks another line longer and more strongly')
+        if not found.found:
+            return no_seam(f'{doubt}, and that one runs into a plate past one end (a joint '
+                           'that ends where one plate does, or a marker line): which one is '
+                           'the joint is not known', self.name)
         p = self.net_evidence.probability(evidence)
         if p < self.config.min_net_evidence:
-            return no_seam(f'{result.detector} found a line (P(right) {result.confidence:.2f})'
-                           ', but the seam network marks another line longer and more '
-                           f'strongly, whose evidence is weak too: P(right) {p:.2f} < '
+            return no_seam(f'{doubt}, whose evidence is weak too: P(right) {p:.2f} < '
                            f'min_net_evidence {self.config.min_net_evidence}; which one is '
                            'the joint is not known', self.name)
         return dataclasses.replace(found, confidence=p,
