@@ -211,12 +211,12 @@ def find_seams(image: np.ndarray, net: SeamNet, cfg
         return [], (f'the seam network\'s longest straight line is '
                     f'{cands[0].length * factor:.0f} px, shorter than the minimum joint '
                     f'({min_len * factor:.0f} px)')
-    found, reason = [], ''
+    found, reason, line = [], '', _ImageLine(image, cfg)
     for ridge in cands:
         if ridge.score < _RIVAL * cands[0].score or ridge.length < min_len:
             continue
         strongest_other = next((c for c in cands if c is not ridge), None)
-        seam, features = seam_of(image, ridge, strongest_other, prob.shape, factor, cfg)
+        seam, features = seam_of(line, ridge, strongest_other, prob.shape, factor)
         if seam.found:
             found.append((seam, features))
         else:
@@ -224,29 +224,42 @@ def find_seams(image: np.ndarray, net: SeamNet, cfg
     return found, reason
 
 
-def seam_of(image: np.ndarray, ridge: Ridge, runner_up: Ridge | None,
-            map_shape: tuple[int, int], factor: float, cfg, ends_may_lie_on_plate=True
+class _ImageLine:
+    """The image as the line search sees it (line_search.LineSearch on its grey work image
+    of ``line_work_size``), for the lines of several ridges."""
+
+    def __init__(self, image: np.ndarray, cfg):
+        gray, self.work = work_gray(image, cfg.line_work_size)
+        self.search = line_search.LineSearch(gray, cfg)
+
+
+def seam_of(line: _ImageLine, ridge: Ridge, runner_up: Ridge | None,
+            map_shape: tuple[int, int], factor: float, ends_may_lie_on_plate=True
             ) -> tuple[SeamResult, dict[str, float]]:
     """The seam a ridge of the map (``factor`` image px per map px) marks, on the image's own
     step or line (``refine``), and its net_features; no seam when that line has the same
     surface on both sides past both ends (past either end unless ends_may_lie_on_plate: a
     ridge often stops short of the joint's end where glare hides it, but a line to replace
     another search's must not)."""
+    work = line.work
     # the map's pixel centres: full = (map + 0.5) x factor - 0.5
     ends = (np.array([ridge.p0, ridge.p1]) + 0.5) * factor - 0.5
     # the map is coarse (a map pixel is several image pixels): the line the image shows there
-    gray, work = work_gray(image, cfg.line_work_size)
-    line = line_search.LineSearch(gray, cfg)
-    fine = refine(line.logi, (ends[0] + 0.5) / work - 0.5, (ends[1] + 0.5) / work - 0.5,
+    fine = refine(line.search.logi, (ends[0] + 0.5) / work - 0.5, (ends[1] + 0.5) / work - 0.5,
                   max(2.0, _REFINE_SEARCH * factor / work))
     if fine is not None:
         ends = (np.array(fine[:2]) + 0.5) * work - 0.5
     w_ends = (ends + 0.5) / work - 0.5
-    on_plate = line.ends_on_plate(line_search.line_candidate(w_ends[0], w_ends[1], sigma=1.0))
-    if on_plate == 2 or (on_plate and not ends_may_lie_on_plate):
-        return no_seam(f'the seam network marks a line with the same surface on both sides '
-                       f'past {"both ends" if on_plate == 2 else "one end"}: a marker or '
-                       'scratch line on one plate, not a joint', NAME), {}
+    on_plate = line.search.ends_on_plate(line_search.line_candidate(w_ends[0], w_ends[1],
+                                                                    sigma=1.0))
+    if on_plate == 2:
+        return no_seam('the seam network marks a line with the same surface on both sides '
+                       'past both ends: a marker or scratch line on one plate, not a joint',
+                       NAME), {}
+    if on_plate and not ends_may_lie_on_plate:
+        return no_seam('the seam network marks a line with the same surface on both sides '
+                       'past one end: a marker line, or a joint that ends where one plate '
+                       'does', NAME), {}
     poly = order_start_to_end(ends)
     length = float(np.hypot(*(poly[1] - poly[0])))
     features = net_features(ridge, runner_up, map_shape)
@@ -298,8 +311,8 @@ def check(image: np.ndarray, net: SeamNet, answer: SeamResult, cfg
     ridge, own = preferred
     if ridge.length < cfg.min_length_frac * min(prob.shape):
         return None                     # shorter than the minimum joint: it is no joint
-    return _with_evidence(image, *seam_of(image, ridge, own, prob.shape, factor, cfg,
-                                          ends_may_lie_on_plate=False))
+    return _with_evidence(image, *seam_of(_ImageLine(image, cfg), ridge, own, prob.shape,
+                                          factor, ends_may_lie_on_plate=False))
 
 
 def candidates(image: np.ndarray, net: SeamNet, cfg
