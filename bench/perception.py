@@ -355,11 +355,11 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
         work, factor = work_image(frame.image, detector.config.work_max_side)
         classical = detector._search(work)
         if classical.found:
-            checked = net_search.check(work, net, classical, detector.config)
-            if checked is None:
+            preferred = net_search.check(work, net, classical, detector.config).preferred
+            if preferred is None:
                 continue
             # the line the network prefers to the classical one
-            found = [checked] if checked[0].found else []
+            found = [preferred] if preferred[0].found else []
         else:
             found, _ = net_search.candidates(work, net, detector.config)
         images += 1

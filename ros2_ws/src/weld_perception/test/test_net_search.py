@@ -250,17 +250,21 @@ def test_the_network_prefers_a_ridge_only_when_it_beats_the_answers_in_length_an
     def answer(v):          # a found line at map row v, in image px (factor 4)
         return SeamResult(found=True, polyline_px=np.array([[42.0, 4 * v + 1.5],
                                                             [1002.0, 4 * v + 1.5]]))
+
+    def preferred(cands, found):
+        own = net_search.own_ridge(cands, found, 4.0, (256, 320))
+        return own, net_search.preferred_ridge(cands, own) if own is not None else None
+
     strong, weak, short_strong = ridge(50, 280, 0.9), ridge(150, 250, 0.7), ridge(200, 100, 0.95)
     cands = [strong, weak, short_strong]
-    assert net_search.preferred_ridge(cands, answer(150), 4.0, (256, 320)) == (strong, weak)
-    assert net_search.preferred_ridge(cands, answer(50), 4.0, (256, 320)) is None
+    assert preferred(cands, answer(150)) == (weak, strong)
+    assert preferred(cands, answer(50)) == (strong, None)
     # longer but fainter than the answer's ridge: no preference
-    assert net_search.preferred_ridge([ridge(50, 280, 0.6), weak], answer(150), 4.0,
-                                      (256, 320)) is None
+    assert preferred([ridge(50, 280, 0.6), weak], answer(150)) == (weak, None)
     # the answer on no ridge (the map does not see it), or 3 deg off but on it
-    assert net_search.preferred_ridge(cands, answer(100), 4.0, (256, 320)) is None
+    assert preferred(cands, answer(100)) == (None, None)
     tilted = SeamResult(found=True, polyline_px=np.array([[42.0, 601.5], [1002.0, 651.8]]))
-    assert net_search.preferred_ridge(cands, tilted, 4.0, (256, 320)) == (strong, weak)
+    assert preferred(cands, tilted) == (weak, strong)
 
 
 def test_a_line_the_network_prefers_that_runs_into_a_plate_leaves_the_joint_unknown():
@@ -274,7 +278,19 @@ def test_a_line_the_network_prefers_that_runs_into_a_plate_leaves_the_joint_unkn
                             net=MapNet(prob, 4.0), net_evidence=_constant(0.95, 'n_mean_p'))
     ridges = net_search.ridges(prob.astype(np.float32), 0.5, 0.12)
     gap = detector._verified(image, detector._detect_native(image))
-    assert gap.found and net_search.preferred_ridge(ridges, gap, 4.0, prob.shape) is not None
+    own = net_search.own_ridge(ridges, gap, 4.0, prob.shape)
+    assert gap.found and net_search.preferred_ridge(ridges, own) is not None
     result = detector.detect(image)
     assert not result.found
     assert 'runs into a plate past one end' in result.reason, result.reason
+
+
+def test_a_straight_line_the_network_marks_no_ridge_along_is_not_taken_for_the_joint():
+    image = _two_gaps()
+    detector = SeamDetector(evidence=_constant(0.9, EVIDENCE_FEATURES[0]),
+                            net=MapNet(np.zeros((256, 320)), 4.0),
+                            net_evidence=_constant(0.95, 'n_mean_p'))
+    gap = detector._verified(image, detector._detect_native(image))
+    assert gap.found
+    result = detector.detect(image)
+    assert not result.found and 'marks no straight ridge along it' in result.reason

@@ -15,10 +15,11 @@
    steepest step and the deepest dark line near the ridge are located in the image itself
    (``refine``) and the straighter of the two replaces the map's line; a line with the same
    surface on both sides past both ends (a marker or scratch on one plate) is refused.
-6. *Check of another search's answer* (``check``): when the line the gap or line search
-   found lies on a ridge of the map, and another ridge beats it both in length x mean P and
-   in mean P, the map prefers that other line (a plate's outer edge or a fillet's upright
-   plate top edge taken for the joint); its seam is returned for the detector to weigh.
+6. *Check of another search's answer* (``check``): whether the line the gap or line search
+   found lies on a ridge of the map at all, and when another ridge beats that one both in
+   length x mean P and in mean P, the map prefers that other line (a plate's outer edge or a
+   fillet's upright plate top edge taken for the joint); its seam is returned for the
+   detector to weigh.
 
 Pixel coordinates: ``u`` right, ``v`` down, origin at the centre of the top-left pixel [px].
 """
@@ -273,46 +274,53 @@ def seam_of(line: _ImageLine, ridge: Ridge, runner_up: Ridge | None,
     return result, features
 
 
-def preferred_ridge(cands: list[Ridge], answer: SeamResult, factor: float,
-                    map_shape: tuple[int, int]) -> tuple[Ridge, Ridge] | None:
-    """(the ridge the map prefers to a found answer, the answer's own ridge), or None when it
-    prefers none: the answer (image px; ``factor`` image px per map px) lies on a ridge
-    (within _SAME_DEG, its middle within _SAME_FRAC of the map's long side) and another
-    ridge beats that one both in score (length x mean P) and in mean P. None too when the
-    answer lies on no ridge (the map does not see it: no opinion)."""
+def own_ridge(cands: list[Ridge], answer: SeamResult, factor: float,
+              map_shape: tuple[int, int]) -> Ridge | None:
+    """The ridge a found answer (image px; ``factor`` image px per map px) lies on: within
+    _SAME_DEG, its middle within _SAME_FRAC of the map's long side; None when it lies on none
+    (the map does not mark it)."""
     a = (np.asarray(answer.polyline_px, float)[[0, -1]] + 0.5) / factor - 0.5
     da = (a[1] - a[0]) / max(float(np.hypot(*(a[1] - a[0]))), 1e-9)
     mid = a.mean(axis=0)
-    own = None
     for c in cands:
         dc = (c.p1 - c.p0) / max(c.length, 1e-9)
         if abs(da @ dc) >= math.cos(math.radians(_SAME_DEG)) and \
                 abs((mid - c.p0) @ np.array([-dc[1], dc[0]])) <= _SAME_FRAC * max(map_shape):
-            own = c
-            break
-    if own is None:
-        return None
-    better = [c for c in cands if c.score > own.score and c.mean_p > own.mean_p]
-    return (better[0], own) if better else None
+            return c
+    return None
 
 
-def check(image: np.ndarray, net: SeamNet, answer: SeamResult, cfg
-          ) -> tuple[SeamResult, dict[str, float]] | None:
-    """The network's view of another search's answer in the same image: None when its map
-    prefers no other line (``preferred_ridge``) or only one shorter than the minimum joint;
-    else the seam of the line it prefers, with its evidence (as ``candidates``; the answer's
-    ridge is its runner-up), or no seam when that line ends inside a plate (the reason says
-    so)."""
+def preferred_ridge(cands: list[Ridge], own: Ridge) -> Ridge | None:
+    """The ridge the map prefers to own (a found answer's): the strongest that beats it both
+    in score (length x mean P) and in mean P; None when none does."""
+    return next((c for c in cands if c.score > own.score and c.mean_p > own.mean_p), None)
+
+
+@dataclasses.dataclass
+class Check:
+    """The network's view of another search's answer (``check``)."""
+
+    seen: bool              # the answer lies on a ridge of the map
+    # the line the map prefers to it, with its evidence (as ``candidates``; not found when
+    # that line ends inside a plate); None when it prefers none
+    preferred: tuple[SeamResult, dict[str, float]] | None = None
+
+
+def check(image: np.ndarray, net: SeamNet, answer: SeamResult, cfg) -> Check:
+    """The network's view of another search's straight answer in the same image: whether its
+    map marks a ridge along it, and the line it prefers to it (``preferred_ridge``; none when
+    that one is shorter than the minimum joint: it is no joint), whose seam may not run into
+    a plate past either end (the answer's ridge is its runner-up)."""
     prob, factor = net.probability(image)
-    preferred = preferred_ridge(ridges(prob, cfg.net_min_p, cfg.bridge_frac), answer, factor,
-                                prob.shape)
-    if preferred is None:
-        return None
-    ridge, own = preferred
-    if ridge.length < cfg.min_length_frac * min(prob.shape):
-        return None                     # shorter than the minimum joint: it is no joint
-    return _with_evidence(image, *seam_of(_ImageLine(image, cfg), ridge, own, prob.shape,
-                                          factor, ends_may_lie_on_plate=False))
+    cands = ridges(prob, cfg.net_min_p, cfg.bridge_frac)
+    own = own_ridge(cands, answer, factor, prob.shape)
+    if own is None:
+        return Check(seen=False)
+    ridge = preferred_ridge(cands, own)
+    if ridge is None or ridge.length < cfg.min_length_frac * min(prob.shape):
+        return Check(seen=True)
+    return Check(seen=True, preferred=_with_evidence(image, *seam_of(
+        _ImageLine(image, cfg), ridge, own, prob.shape, factor, ends_may_lie_on_plate=False)))
 
 
 def candidates(image: np.ndarray, net: SeamNet, cfg

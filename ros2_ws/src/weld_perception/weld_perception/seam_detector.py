@@ -51,8 +51,9 @@ from weld_perception.confidence import (BOUNDARY_KEY, NET_KEY, EvidenceModel,
 from weld_perception.seam_net import SeamNet, load_seam_net
 from weld_perception.seam_profiles import (ProfileMeasure, extend_joint, fit_line, joint_type_of,
                                            longest_run, reject_outliers, stations_along)
-from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
-                                         no_seam, order_start_to_end, rescaled)
+from weld_perception.seam_result import (JOINT_UNKNOWN, ORIENTATION_CURVED, SeamResult,
+                                         classify_orientation, no_seam, order_start_to_end,
+                                         rescaled)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,19 +187,28 @@ class SeamDetector:
                                  'min_net_evidence', 'lines of the seam network', reason)
 
     def _checked(self, image: np.ndarray, result: SeamResult) -> SeamResult:
-        """The gap or line search's answer, unless the seam network prefers another line
-        (net_search.check: a plate's outer edge or a fillet's upright plate top edge is
-        often the darkest, longest line in view): then that line when its P(right) is at
-        least min_net_evidence, else no seam (which one is the joint is not known); no seam
-        too when that line runs into a plate past one end (a marker line, or a joint that
-        ends where one plate does). A preferred line shorter than the minimum joint is no
-        joint: the answer stands."""
+        """The gap or line search's answer, checked by the seam network (net_search.check).
+
+        No seam when the answer is straight and the network's map marks no ridge along it
+        (two searches that disagree on whether a joint is there). When the network prefers
+        another line (a plate's outer edge or a fillet's upright plate top edge is often the
+        darkest, longest line in view): that line when its P(right) is at least
+        min_net_evidence, else no seam (which one is the joint is not known); no seam too
+        when that line runs into a plate past one end (a marker line, or a joint that ends
+        where one plate does). A curved answer is only checked for a line preferred to it
+        (the map's ridges are straight).
+        """
         checked = net_search.check(image, self.net, result, self.config)
-        if checked is None:
+        said = (f'{result.detector} found a line (P(right) {result.confidence:.2f}), but the '
+                'seam network')
+        if not checked.seen and result.orientation != ORIENTATION_CURVED:
+            return no_seam(f'{said} marks no straight ridge along it (P >= net_min_p '
+                           f'{self.config.net_min_p}): a line only one search sees is not '
+                           'taken for the joint', self.name)
+        if checked.preferred is None:
             return result
-        found, evidence = checked
-        doubt = (f'{result.detector} found a line (P(right) {result.confidence:.2f}), but the '
-                 'seam network marks another line longer and more strongly')
+        found, evidence = checked.preferred
+        doubt = f'{said} marks another line longer and more strongly'
         if not found.found:
             return no_seam(f'{doubt}, and that one runs into a plate past one end (a joint '
                            'that ends where one plate does, or a marker line): which one is '
