@@ -45,7 +45,7 @@ from weld_perception.paper_pipeline import PaperPipeline
 from weld_perception.seam_detector import SeamDetector, work_image
 from weld_perception.seam_metrics import (detection_correct, line_match, precision_at,
                                           reliability_table, seam_error)
-from weld_perception.seam_result import rescaled
+from weld_perception.seam_result import ORIENTATION_CURVED, rescaled
 from weld_perception.seam_stream import SeamStream
 
 HARD_SEED = 12      # weld_sim.hard_scenes.HARD_SET_SEED (the set's default seed)
@@ -331,11 +331,11 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
             n_negatives: int = NET_FIT_NEGATIVES, seed: int = NET_FIT_SEED):
     """Fit the net search's evidence model on scenes of a seed of their own (NET_FIT_SEED, not
     the hard set's, nor the network's training seed): on each image where the gap and line
-    searches give no seam the evidence model accepts (where the detector runs the net
-    search), each of its contending lines, and on each where they do and the network prefers
-    another line (net_search.check), that line; each with its evidence, right or not;
-    logistic fit of right on
-    confidence.NET_MODEL_FEATURES. Both halves of the hard set stay held out."""
+    searches give no seam the evidence model accepts or one the network marks no ridge along
+    (where the detector runs the net search), each of its contending lines, and on each where
+    they do and the network prefers another line (net_search.check), that line; each with its
+    evidence, right or not; logistic fit of right on confidence.NET_MODEL_FEATURES. Both
+    halves of the hard set stay held out."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
     from weld_perception.confidence import NET_MODEL_FEATURES, fit_evidence_model
@@ -354,13 +354,15 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
             continue
         work, factor = work_image(frame.image, detector.config.work_max_side)
         classical = detector._search(work)
-        if classical.found:
-            preferred = net_search.check(work, net, classical, detector.config).preferred
-            if preferred is None:
+        checked = net_search.check(work, net, classical, detector.config) \
+            if classical.found else None
+        if checked is not None and (checked.seen or classical.orientation ==
+                                    ORIENTATION_CURVED):
+            if checked.preferred is None:
                 continue
             # the line the network prefers to the classical one
-            found = [preferred] if preferred[0].found else []
-        else:
+            found = [checked.preferred] if checked.preferred[0].found else []
+        else:   # where the detector runs the net search
             found, _ = net_search.candidates(work, net, detector.config)
         images += 1
         size = (frame.image.shape[1], frame.image.shape[0])

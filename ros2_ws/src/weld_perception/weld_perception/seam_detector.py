@@ -165,8 +165,16 @@ class SeamDetector:
         search; the boundary search when they all give nothing."""
         result = self._verified(image, self._detect_native(image))
         if result.found:
-            return self._checked(image, result) if self.config.net_check and \
-                self.net is not None else result
+            if not self.config.net_check or self.net is None:
+                return result
+            checked = net_search.check(image, self.net, result, self.config)
+            if checked.seen or result.orientation == ORIENTATION_CURVED:
+                return self._checked(result, checked)
+            # a straight line only one search sees is not taken for the joint (on the hard
+            # set none such was right); the net and boundary searches may still find it
+            result = no_seam(f'{_doubted(result)} marks no straight ridge along it (P >= '
+                             f'net_min_p {self.config.net_min_p}): a line only one search '
+                             'sees is not taken for the joint', self.name)
         if self.net is not None:
             learned = self._learned(image)
             if learned.found:
@@ -186,29 +194,17 @@ class SeamDetector:
         return self._most_likely(found, self.net_evidence, self.config.min_net_evidence,
                                  'min_net_evidence', 'lines of the seam network', reason)
 
-    def _checked(self, image: np.ndarray, result: SeamResult) -> SeamResult:
-        """The gap or line search's answer, checked by the seam network (net_search.check).
-
-        No seam when the answer is straight and the network's map marks no ridge along it
-        (two searches that disagree on whether a joint is there). When the network prefers
-        another line (a plate's outer edge or a fillet's upright plate top edge is often the
-        darkest, longest line in view): that line when its P(right) is at least
-        min_net_evidence, else no seam (which one is the joint is not known); no seam too
-        when that line runs into a plate past one end (a marker line, or a joint that ends
-        where one plate does). A curved answer is only checked for a line preferred to it
-        (the map's ridges are straight).
-        """
-        checked = net_search.check(image, self.net, result, self.config)
-        said = (f'{result.detector} found a line (P(right) {result.confidence:.2f}), but the '
-                'seam network')
-        if not checked.seen and result.orientation != ORIENTATION_CURVED:
-            return no_seam(f'{said} marks no straight ridge along it (P >= net_min_p '
-                           f'{self.config.net_min_p}): a line only one search sees is not '
-                           'taken for the joint', self.name)
+    def _checked(self, result: SeamResult, checked: net_search.Check) -> SeamResult:
+        """The gap or line search's answer, weighed against the line the seam network
+        prefers to it (net_search.check; a plate's outer edge or a fillet's upright plate
+        top edge is often the darkest, longest line in view): that line when its P(right) is
+        at least min_net_evidence, else no seam (which one is the joint is not known); no
+        seam too when that line runs into a plate past one end (a marker line, or a joint
+        that ends where one plate does). The answer when the network prefers no line."""
         if checked.preferred is None:
             return result
         found, evidence = checked.preferred
-        doubt = f'{said} marks another line longer and more strongly'
+        doubt = f'{_doubted(result)} marks another line longer and more strongly'
         if not found.found:
             return no_seam(f'{doubt}, and that one runs into a plate past one end (a joint '
                            'that ends where one plate does, or a marker line): which one is '
@@ -510,6 +506,11 @@ class SeamDetector:
         if result.found:
             return self._kept_confidence(result, prior)
         return self._search(image)
+
+
+def _doubted(result: SeamResult) -> str:
+    return (f'{result.detector} found a line (P(right) {result.confidence:.2f}), but the seam '
+            'network')
 
 
 def work_image(image: np.ndarray, max_side: int) -> tuple[np.ndarray, int]:
