@@ -45,7 +45,7 @@ from weld_perception.paper_pipeline import PaperPipeline
 from weld_perception.seam_detector import SeamDetector, work_image
 from weld_perception.seam_metrics import (detection_correct, line_match, precision_at,
                                           reliability_table, seam_error)
-from weld_perception.seam_result import ORIENTATION_CURVED, rescaled
+from weld_perception.seam_result import rescaled
 from weld_perception.seam_stream import SeamStream
 
 HARD_SEED = 12      # weld_sim.hard_scenes.HARD_SET_SEED (the set's default seed)
@@ -354,16 +354,16 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
             continue
         work, factor = work_image(frame.image, detector.config.work_max_side)
         classical = detector._search(work)
-        checked = net_search.check(work, net, classical, detector.config) \
+        the_map = net_search.net_map(work, net, detector.config)
+        checked = net_search.check(work, the_map, classical, detector.config) \
             if classical.found else None
-        if checked is not None and (checked.seen or classical.orientation ==
-                                    ORIENTATION_CURVED):
+        if checked is not None and checked.seen:
             if checked.preferred is None:
                 continue
             # the line the network prefers to the classical one
             found = [checked.preferred] if checked.preferred[0].found else []
         else:   # where the detector runs the net search
-            found, _ = net_search.candidates(work, net, detector.config)
+            found, _ = net_search.candidates(work, the_map, detector.config)
         images += 1
         size = (frame.image.shape[1], frame.image.shape[0])
         truth = frame.line_px if frame.has_seam else None

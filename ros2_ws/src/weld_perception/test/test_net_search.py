@@ -62,10 +62,14 @@ def test_net_input_does_not_enlarge_a_small_image_and_pads_to_the_halvings():
     assert p.shape == (152, 208)
 
 
+def _find_seams(image, net, cfg):
+    return net_search.find_seams(image, net_search.net_map(image, net, cfg), cfg)
+
+
 def test_a_straight_ridge_is_the_seam_in_the_images_pixels():
     prob = _ridge_map()
-    found, _ = net_search.find_seams(np.zeros((960, 1280), np.uint8), MapNet(prob, 4.0),
-                                     DetectorConfig())
+    found, _ = _find_seams(np.zeros((960, 1280), np.uint8), MapNet(prob, 4.0),
+                           DetectorConfig())
     assert len(found) == 1
     result, features = found[0]
     assert result.found and result.detector == net_search.NAME
@@ -80,8 +84,8 @@ _TWO = (((20.0, 40.0), (300.0, 200.0), 0.95), ((20.0, 200.0), (300.0, 60.0), 0.8
 
 
 def test_two_like_ridges_are_both_contenders_and_a_weak_map_gives_none():
-    found, _ = net_search.find_seams(np.zeros((240, 320), np.uint8),
-                                     MapNet(_ridge_map(lines=_TWO), 1.0), DetectorConfig())
+    found, _ = _find_seams(np.zeros((240, 320), np.uint8),
+                           MapNet(_ridge_map(lines=_TWO), 1.0), DetectorConfig())
     assert len(found) == 2
     (first, f1), (second, f2) = found
     assert line_match(first.endpoints_px, [20.0, 40.0, 300.0, 200.0], (320, 240)).ok
@@ -89,8 +93,8 @@ def test_two_like_ridges_are_both_contenders_and_a_weak_map_gives_none():
     # each weighs the other: the weaker one's rival is stronger than itself
     assert 0.6 <= f1['n_rival'] < 1.0 < f2['n_rival'] == pytest.approx(1.0 / f1['n_rival'])
     weak = _ridge_map(lines=(((20.0, 40.0), (300.0, 200.0), 0.3),))
-    found, reason = net_search.find_seams(np.zeros((240, 320), np.uint8), MapNet(weak, 1.0),
-                                          DetectorConfig())
+    found, reason = _find_seams(np.zeros((240, 320), np.uint8), MapNet(weak, 1.0),
+                                DetectorConfig())
     assert found == [] and 'marks no straight line' in reason
 
 
@@ -116,8 +120,8 @@ def test_of_two_lines_of_the_network_the_likelier_is_reported_and_two_likely_one
 
 def test_a_short_ridge_is_no_joint():
     prob = _ridge_map(lines=(((100.0, 100.0), (140.0, 110.0), 0.95),))
-    found, reason = net_search.find_seams(np.zeros((240, 320), np.uint8), MapNet(prob, 1.0),
-                                          DetectorConfig())
+    found, reason = _find_seams(np.zeros((240, 320), np.uint8), MapNet(prob, 1.0),
+                                DetectorConfig())
     assert found == [] and 'shorter than the minimum joint' in reason
 
 

@@ -38,8 +38,8 @@ from weld_perception.line_search import (clip_to_image, distinct_lines, hough_pe
                                          valley_evidence, work_gray)
 from weld_perception.seam_net import SeamNet
 from weld_perception.seam_profiles import longest_run
-from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
-                                         no_seam, order_start_to_end)
+from weld_perception.seam_result import (JOINT_UNKNOWN, ORIENTATION_CURVED, SeamResult,
+                                         classify_orientation, no_seam, order_start_to_end)
 
 NAME = 'seam_detector/net_search'
 _ACROSS = 3                 # [map px] half width of the profile across a proposed line
@@ -196,15 +196,30 @@ def net_features(ridge: Ridge, runner_up: Ridge | None, map_shape: tuple[int, in
             'n_rival': runner_up.score / ridge.score if runner_up is not None else 0.0}
 
 
-def find_seams(image: np.ndarray, net: SeamNet, cfg
+@dataclasses.dataclass
+class NetMap:
+    """The network's map of one image and its verified ridges (``net_map``): what the net
+    search and the check of another search's answer both read."""
+
+    prob: np.ndarray        # (H, W) P(joint) per map px (SeamNet.probability)
+    factor: float           # image px per map px
+    ridges: list[Ridge]     # ``ridges`` of prob, most evidence first
+
+
+def net_map(image: np.ndarray, net: SeamNet, cfg) -> NetMap:
+    """The network run once on an image (mono8 or bgr8), and the ridges of its map."""
+    prob, factor = net.probability(image)
+    return NetMap(prob, factor, ridges(prob, cfg.net_min_p, cfg.bridge_frac))
+
+
+def find_seams(image: np.ndarray, the_map: NetMap, cfg
                ) -> tuple[list[tuple[SeamResult, dict[str, float]]], str]:
     """The seams the map of one image (mono8 or bgr8) may mark, in the image's pixels, each
     with its net_features, and why there is none when the list is empty: the strongest
     ridge and every distinct ridge with at least _RIVAL of its score (length x mean P), each
     at least the minimum joint long and not drawn on one plate (``seam_of``). Which of
     several is the joint is for the evidence model to weigh (n_rival)."""
-    prob, factor = net.probability(image)
-    cands = ridges(prob, cfg.net_min_p, cfg.bridge_frac)
+    prob, factor, cands = the_map.prob, the_map.factor, the_map.ridges
     if not cands:
         return [], f'the seam network marks no straight line (P >= {cfg.net_min_p})'
     min_len = cfg.min_length_frac * min(prob.shape)
@@ -300,22 +315,22 @@ def preferred_ridge(cands: list[Ridge], own: Ridge) -> Ridge | None:
 class Check:
     """The network's view of another search's answer (``check``)."""
 
-    seen: bool              # the answer lies on a ridge of the map
+    seen: bool              # the answer lies on a ridge of the map (a curved one: always)
     # the line the map prefers to it, with its evidence (as ``candidates``; not found when
     # that line ends inside a plate); None when it prefers none
     preferred: tuple[SeamResult, dict[str, float]] | None = None
 
 
-def check(image: np.ndarray, net: SeamNet, answer: SeamResult, cfg) -> Check:
-    """The network's view of another search's straight answer in the same image: whether its
-    map marks a ridge along it, and the line it prefers to it (``preferred_ridge``; none when
-    that one is shorter than the minimum joint: it is no joint), whose seam may not run into
-    a plate past either end (the answer's ridge is its runner-up)."""
-    prob, factor = net.probability(image)
-    cands = ridges(prob, cfg.net_min_p, cfg.bridge_frac)
+def check(image: np.ndarray, the_map: NetMap, answer: SeamResult, cfg) -> Check:
+    """The network's view of another search's answer in the same image: whether its map
+    marks a ridge along it (a curved answer counts as seen: the map's ridges are straight),
+    and the line it prefers to it (``preferred_ridge``; none when that one is shorter than
+    the minimum joint: it is no joint), whose seam may not run into a plate past either end
+    (the answer's ridge is its runner-up)."""
+    prob, factor, cands = the_map.prob, the_map.factor, the_map.ridges
     own = own_ridge(cands, answer, factor, prob.shape)
     if own is None:
-        return Check(seen=False)
+        return Check(seen=answer.orientation == ORIENTATION_CURVED)
     ridge = preferred_ridge(cands, own)
     if ridge is None or ridge.length < cfg.min_length_frac * min(prob.shape):
         return Check(seen=True)
@@ -323,11 +338,11 @@ def check(image: np.ndarray, net: SeamNet, answer: SeamResult, cfg) -> Check:
         _ImageLine(image, cfg), ridge, own, prob.shape, factor, ends_may_lie_on_plate=False)))
 
 
-def candidates(image: np.ndarray, net: SeamNet, cfg
+def candidates(image: np.ndarray, the_map: NetMap, cfg
                ) -> tuple[list[tuple[SeamResult, dict[str, float]]], str]:
     """find_seams' seams, each with its evidence: confidence.seam_evidence and net_features,
     what the detector's net model weighs (and is fitted on); and why there is none."""
-    found, reason = find_seams(image, net, cfg)
+    found, reason = find_seams(image, the_map, cfg)
     return [_with_evidence(image, seam, features) for seam, features in found], reason
 
 

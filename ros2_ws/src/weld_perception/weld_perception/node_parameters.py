@@ -90,11 +90,12 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
             'joint (config/seam_net.onnx through cv2.dnn; touching plates, fillet corners, '
             'gaps below a pixel; about 35 ms more per 1280x1024 frame without a seam)'),
     boolean('net_check', _DETECTOR['net_check'],
-            'the seam network checks the line the gap or line search found: where its map '
-            'marks another line longer and more strongly (a plate edge against the table, a '
-            "fillet's upright plate top edge), that line is reported when its P(right) is "
-            'at least min_net_evidence, else no seam (about 30 ms more per search that finds '
-            'a line; tracking a found seam runs no network)'),
+            'the seam network checks the line the gap or line search found: a straight line '
+            'its map marks no ridge along is not reported; where its map marks another line '
+            "longer and more strongly (a plate edge against the table, a fillet's upright "
+            'plate top edge), that line is reported when its P(right) is at least '
+            'min_net_evidence, else no seam (about 30 ms more per search that finds a line; '
+            'tracking a found seam runs no network)'),
     double('min_net_evidence', _DETECTOR['min_net_evidence'], '1', 0.0, 1.0,
            "a line of the seam network whose P(right) (its evidence model in "
            "config/confidence_map.yaml) is lower is not reported"),

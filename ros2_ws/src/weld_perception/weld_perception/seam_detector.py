@@ -18,8 +18,9 @@ Pure module (OpenCV and numpy, no rclpy); the node, the CLI and the benchmark ca
   (``net_search.refine``: the image's own step or line there) and against a line drawn on one
   plate; reported when its P(right) under its own evidence model is at least
   ``min_net_evidence``. Used when neither search above gives a seam the evidence model
-  accepts: touching plates, fillet corners, gaps blurred below a pixel. The same map checks
-  the answer of the searches above (``net_check``): where it marks another line longer and
+  accepts: touching plates, fillet corners, gaps blurred below a pixel. The same map (the
+  network runs once a search) checks the answer of the searches above (``net_check``): a
+  straight line it marks no ridge along is not taken; where it marks another line longer and
   more strongly (the gap or line search took a plate's outer edge against the table or a
   fillet's upright plate top edge for the joint), that line is reported instead when its
   P(right) is at least ``min_net_evidence``, and no seam when it is not.
@@ -51,9 +52,8 @@ from weld_perception.confidence import (BOUNDARY_KEY, NET_KEY, EvidenceModel,
 from weld_perception.seam_net import SeamNet, load_seam_net
 from weld_perception.seam_profiles import (ProfileMeasure, extend_joint, fit_line, joint_type_of,
                                            longest_run, reject_outliers, stations_along)
-from weld_perception.seam_result import (JOINT_UNKNOWN, ORIENTATION_CURVED, SeamResult,
-                                         classify_orientation, no_seam, order_start_to_end,
-                                         rescaled)
+from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
+                                         no_seam, order_start_to_end, rescaled)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,11 +164,13 @@ class SeamDetector:
         """The gap and line searches, verified and checked by the network; then the net
         search; the boundary search when they all give nothing."""
         result = self._verified(image, self._detect_native(image))
+        the_map = None
         if result.found:
             if not self.config.net_check or self.net is None:
                 return result
-            checked = net_search.check(image, self.net, result, self.config)
-            if checked.seen or result.orientation == ORIENTATION_CURVED:
+            the_map = net_search.net_map(image, self.net, self.config)
+            checked = net_search.check(image, the_map, result, self.config)
+            if checked.seen:
                 return self._checked(result, checked)
             # a straight line only one search sees is not taken for the joint (on the hard
             # set none such was right); the net and boundary searches may still find it
@@ -176,7 +178,7 @@ class SeamDetector:
                              f'net_min_p {self.config.net_min_p}): a line only one search '
                              'sees is not taken for the joint', self.name)
         if self.net is not None:
-            learned = self._learned(image)
+            learned = self._learned(image, the_map)
             if learned.found:
                 return learned
             result = no_seam(f'{result.reason}; net search: {learned.reason}', self.name)
@@ -187,10 +189,14 @@ class SeamDetector:
             return boundary
         return no_seam(f'{result.reason}; boundary search: {boundary.reason}', self.name)
 
-    def _learned(self, image: np.ndarray) -> SeamResult:
+    def _learned(self, image: np.ndarray, the_map: net_search.NetMap | None = None
+                 ) -> SeamResult:
         """Of the seam network's lines, the one with the highest P(right), when that is at
-        least min_net_evidence and no other of them reaches it too."""
-        found, reason = net_search.candidates(image, self.net, self.config)
+        least min_net_evidence and no other of them reaches it too; the_map: the network's
+        map of the image when the search has it already (the network runs once a search)."""
+        if the_map is None:
+            the_map = net_search.net_map(image, self.net, self.config)
+        found, reason = net_search.candidates(image, the_map, self.config)
         return self._most_likely(found, self.net_evidence, self.config.min_net_evidence,
                                  'min_net_evidence', 'lines of the seam network', reason)
 
