@@ -146,6 +146,12 @@ def test_weld_runs_once_with_auto_start_then_needs_start(ros_context, spawn, bus
     # the next plan is not auto-started: it waits for /weld/start
     w.pub_traj.publish(make_msg(arm, plan_arrays(arm, duration=2.0), 102))
     assert w.wait_exec(ExecutionState.STATE_WAITING_START)
+    # a plan replacing the waiting one is a new state message naming it (only its stamp
+    # changes; the entry script starts the weld once the state names a plan of its run)
+    w.pub_traj.publish(make_msg(arm, plan_arrays(arm, duration=2.0), 103))
+    assert ros_context.spin_until(
+        lambda: w.exec[-1].state == ExecutionState.STATE_WAITING_START
+        and w.exec[-1].plan_stamp.sec == 103, 10.0), [m.plan_stamp.sec for m in w.exec[-5:]]
     reply = w.call_start()
     assert reply.success, reply.message
     assert w.wait_exec(ExecutionState.STATE_EXECUTING)

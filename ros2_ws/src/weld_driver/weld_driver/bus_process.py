@@ -300,6 +300,7 @@ class BusProcess:
         cmd = snap.command if snap is not None else None
         valid = reading is not None and bool(np.all(np.isfinite(reading.positions)))
         core = self.executor
+        held = core.plan                   # read once: a callback may clear it meanwhile
         return BusState(
             stamp=time.monotonic(), bus_ready=self.loop is not None, bus_error=self.bus_error,
             reading_ok=bool(reading is not None and reading.ok),
@@ -312,7 +313,10 @@ class BusProcess:
             progress=float(cmd.progress) if cmd is not None else 0.0,
             time_from_start=float(cmd.time_from_start) if cmd is not None else 0.0,
             following_error=float(cmd.following_error) if cmd is not None else 0.0,
-            plan_stamp=snap.plan_stamp if snap is not None else (0, 0),
+            # before the loop's first period, the plan the executor holds (it may take one
+            # while the bus is still being opened)
+            plan_stamp=snap.plan_stamp if snap is not None else (
+                tuple(held.stamp) if held is not None else (0, 0)),
             executing=core.state == ex.EXECUTING, estop=core.estop_active,
             loop_hz=snap.loop_hz if snap is not None else 0.0,
             jitter_p99_ms=snap.jitter_p99_ms if snap is not None else 0.0,

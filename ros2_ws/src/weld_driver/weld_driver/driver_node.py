@@ -318,7 +318,10 @@ class DriverNode(Node):
         reason = snap.reason if snap is not None else 'starting the bus process'
         if snap is not None and not snap.bus_ready and snap.bus_error:
             reason = f'servo bus not ready: {snap.bus_error}'
-        key = (state, reason)
+        plan_stamp = snap.plan_stamp if snap is not None else (0, 0)
+        # A plan that replaces the one waiting for /weld/start changes only the stamp: that is
+        # a new state too (the entry script starts the weld once the state names its plan).
+        key = (state, reason, tuple(plan_stamp))
         now = self.get_clock().now().nanoseconds * 1e-9
         if key == self._last_exec and not (state == ex.EXECUTING
                                            and now - self._exec_published >= 0.1):
@@ -332,7 +335,6 @@ class DriverNode(Node):
             msg.progress = float(snap.progress)
             msg.time_from_start = float(snap.time_from_start)
             msg.following_error = float(snap.following_error)
-        plan_stamp = snap.plan_stamp if snap is not None else (0, 0)
         msg.plan_stamp = TimeMsg(sec=plan_stamp[0], nanosec=plan_stamp[1])
         self.pub_exec.publish(msg)
 
