@@ -73,9 +73,14 @@ class Monitor(Node):
         self.records.add_joints(msg.header.stamp, msg.position)
 
     def request_start(self):
-        """Ask the driver to execute its plan; retried until the driver answers."""
+        """Ask the driver to execute its plan; sent again until the driver answers."""
         self._start_wanted = True
         self.image_wanted = True
+
+    def retry_start(self):
+        """Ask again after a refusal (Supervisor._follow_start decides when)."""
+        self._start_future = None
+        self.start_response = None
 
     def _image_tick(self):
         have = self.records.seam_image is not None

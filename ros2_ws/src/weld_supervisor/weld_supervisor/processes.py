@@ -96,6 +96,7 @@ class NodeProcess:
         self.spec = spec
         self.log_path = log_dir / f'{spec.name}.log'
         self._log = open(self.log_path, 'wb')
+        self._interrupted = False
         wrapped, env = ending_with_this_process(cmd)
         env.update(spec.env)
         # A session of its own: Ctrl-C reaches only the entry script, which stops the children
@@ -133,10 +134,17 @@ class NodeProcess:
             time.sleep(0.02)
         return link.exists()
 
+    def interrupt(self) -> None:
+        """SIGINT, once, without waiting (stop() then waits; it sends no second SIGINT, which
+        would interrupt the child's own shutdown)."""
+        if self.popen.poll() is None and not self._interrupted:
+            self.popen.send_signal(signal.SIGINT)
+            self._interrupted = True
+
     def stop(self, timeout: float) -> int | None:
         """SIGINT, then SIGTERM after timeout [s], then SIGKILL to its group; the exit code."""
         if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
+            self.interrupt()
             try:
                 self.popen.wait(timeout)
             except subprocess.TimeoutExpired:

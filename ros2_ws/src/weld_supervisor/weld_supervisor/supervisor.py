@@ -16,7 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from weld_msgs.msg import ExecutionState, SeamPath
 from weld_node.node_runner import new_executor
 
-from weld_supervisor.monitor import Monitor
+from weld_supervisor.monitor import START_RETRY_S, Monitor
 from weld_supervisor.options import StackOptions
 from weld_supervisor.preflight import discovery_wait, nodes_already_running
 from weld_supervisor.processes import NodeProcess, NodeSpec
@@ -26,14 +26,28 @@ from weld_supervisor.records import EXEC_NAMES, TORCH_NAMES, Records
 EXIT_OK = 0              # the weld is done (or a run without the driver stopped cleanly)
 EXIT_CHILD_DIED = 1      # a node process died or did not come up
 EXIT_REFUSED = 2         # refused to start: a bad option or file, before any process runs
-EXIT_ABORTED = 3         # the weld aborted (fault or e-stop)
+EXIT_ABORTED = 3         # the weld aborted (fault or e-stop), or its start was refused
 EXIT_TIMEOUT = 4         # no finished weld in --timeout
 EXIT_INTERRUPTED = 130   # Ctrl-C / SIGTERM
 
 SETTLE_S = 0.5           # [s] a seam must stay stable this long before an automatic start
+START_ATTEMPTS = 3       # a refused /weld/start is asked this often in all, START_RETRY_S apart
 STOP_TIMEOUT_S = 8.0     # [s] a child gets this long to end after SIGINT
 LINK_TIMEOUT_S = 10.0    # [s] a simulator gets this long to make its device link
 SPINNER_JOIN_S = 5.0     # [s] the monitor's spinner ends within a spin period; this is a bound
+
+
+def driver_waits_with(execution: list[tuple], trajectories) -> bool:
+    """Whether the driver's latest state (Records.execution) is WAITING_START with one of
+    trajectories (Records.trajectories: this run's plans by stamp [ns]) loaded.
+
+    Not necessarily the newest: a seam that jitters is replanned faster than the driver's
+    state says which plan it took, and the driver replaces its plan by each newer one anyway.
+    """
+    if not execution:
+        return False
+    last = execution[-1]
+    return last[1] == ExecutionState.STATE_WAITING_START and last[4] in trajectories
 
 
 class Supervisor:
@@ -55,6 +69,9 @@ class Supervisor:
         self.start_requested = False
         self.weld_seam: SeamPath | None = None
         self._stable_since: float | None = None
+        self._start_refusals = 0
+        self._refused_at: float | None = None  # [s] monotonic, of the refusal not yet handled
+        self._executing_seen = False
         self._up_at = 0                        # [ns] wall clock when every node was up
         self._last_status = ''
         self._last_print = 0.0
@@ -116,7 +133,9 @@ class Supervisor:
             time.sleep(0.1)
 
     def _stop_children(self, monitor: Monitor | None):
-        """Arc off first: e-stop, then the driver, then everything else in reverse order."""
+        """Arc off first: e-stop, then the driver, then the other ROS nodes at once (each
+        takes a fraction of a second to shut down), then the relay guard and the simulated
+        devices in reverse order of their start."""
         # Only a run that started its nodes stops them with an e-stop: a run refused because
         # another stack owns the domain must not e-stop that stack's weld.
         if monitor is not None and self.children:
@@ -126,8 +145,14 @@ class Supervisor:
             except Exception:  # the context may already be gone; the driver stops safely anyway
                 pass
         drivers = [c for c in self.children if c.spec.name == 'weld_driver']
-        rest = [c for c in reversed(self.children) if c.spec.name != 'weld_driver']
-        for child in drivers + rest:
+        nodes = [c for c in reversed(self.children)
+                 if c.spec.ros_node and c.spec.name != 'weld_driver']
+        devices = [c for c in reversed(self.children) if not c.spec.ros_node]
+        for child in drivers:
+            child.stop(timeout=STOP_TIMEOUT_S)
+        for child in nodes:
+            child.interrupt()
+        for child in drivers + nodes + devices:
             code = child.stop(timeout=STOP_TIMEOUT_S)
             if code not in (0, None, -signal.SIGINT, 130):
                 print(f'weld_stack: {child.spec.name} ended with code {code}', flush=True)
@@ -186,13 +211,16 @@ class Supervisor:
         r = self.records
         with r.lock:
             seam, plan = r.seam, r.latest_plan
+            waits = driver_waits_with(r.execution, r.trajectories)
         if seam is None or seam.frames_used < self.options.stable_frames:
             self._stable_since = None
             return
         now = time.monotonic()
         if self._stable_since is None:
             self._stable_since = now
-        if plan is None or now - self._stable_since < SETTLE_S:
+        # The driver answers a start before it has taken the plan with "no plan loaded": the
+        # plan reaches it (and its bus process) after it reached this monitor.
+        if plan is None or not waits or now - self._stable_since < SETTLE_S:
             return
         monitor.request_start()
         self.start_requested = True
@@ -200,6 +228,42 @@ class Supervisor:
         self.weld_seam = seam
         print(f'\nweld_stack: seam stable over {seam.frames_used} frames; starting the weld',
               flush=True)
+
+    def _follow_start(self, monitor: Monitor) -> int | None:
+        """A refused automatic start: EXIT_ABORTED once it is final, else None.
+
+        A refusal may be transient (the driver's bus process busy beyond the service's wait),
+        or an earlier request may have gone through after all ("already executing"). So the
+        decision waits START_RETRY_S: an EXECUTING state since the request ends the matter;
+        if the driver still waits with our plan, the start is asked again, up to
+        START_ATTEMPTS in all; otherwise the run ends with the driver's reason.
+        """
+        if not self.start_requested or self._executing_seen or self.options.start != 'auto':
+            return None
+        r = self.records
+        with r.lock:
+            self._executing_seen = any(e[0] > self.started_at
+                                       and e[1] == ExecutionState.STATE_EXECUTING
+                                       for e in reversed(r.execution))
+            waits = driver_waits_with(r.execution, r.trajectories)
+        response = monitor.start_response
+        if self._executing_seen or response is None or response.success:
+            return None
+        now = time.monotonic()
+        if self._refused_at is None:
+            self._refused_at = now
+            self._start_refusals += 1
+            print(f'\nweld_stack: the driver refused /weld/start ({self._start_refusals} of '
+                  f'{START_ATTEMPTS}): {response.message}', flush=True)
+        if now - self._refused_at < START_RETRY_S:
+            return None
+        self._refused_at = None
+        if waits and self._start_refusals < START_ATTEMPTS:
+            monitor.retry_start()
+            return None
+        print(f'\nweld_stack: the weld did not start: {response.message}', file=sys.stderr,
+              flush=True)
+        return EXIT_ABORTED
 
     def _notice_operator_start(self, monitor: Monitor) -> bool:
         """In operator mode (--hardware, --start operator), take the driver's first EXECUTING
@@ -259,6 +323,9 @@ class Supervisor:
                     break
                 if self.driver_here:
                     self._maybe_start(monitor)
+                    code = self._follow_start(monitor)
+                    if code is not None:
+                        break
                     if self._notice_operator_start(monitor):
                         deadline = time.monotonic() + self.options.timeout
                 line, _, code = self._status()
