@@ -9,7 +9,7 @@ seam_detector:
     camera_info_tolerance_px: 1.0   # [px] largest camera_info / file disagreement (file)
     polarity: dark              # dark gap (black top-hat) or bright bead (white top-hat)
     max_gap_px: 20.0            # [px] widest gap expected (3 mm at 0.2 mm/px = 15 px)
-    min_length_frac: 0.3        # [1] shortest joint, fraction of the image short side
+    min_length_frac: 0.25       # [1] shortest joint, fraction of the image short side
     min_contrast: 0.25          # [1] gap darker than both plates by this fraction
     coarse_contrast: 0.3        # [1] coarse line-strength threshold
     station_step_px: 8.0        # [px] profile spacing along the seam

@@ -161,3 +161,33 @@ def test_tracking_a_line_search_seam_keeps_it_and_notices_when_it_is_gone():
     blank = np.full_like(image, 90)
     gone = detector.track(blank, first)
     assert not gone.found
+
+
+def plates_crossing_part_of_the_view(joint_px: int, seed: int = 3):
+    """Two plates on a dark table, in a band joint_px high across a 1280 x 1024 image, with a
+    dark gap between them from the band's top edge to its bottom: a joint that crosses only
+    part of the image and ends where the plates do."""
+    rng = np.random.default_rng(seed)
+    img = np.full((1024, 1280), 45.0)
+    top = 512 - joint_px // 2
+    img[top:top + joint_px, 300:650] = 135.0
+    img[top:top + joint_px, 650:1000] = 125.0
+    img[top:top + joint_px, 648:653] = 70.0
+    img += rng.normal(0, 3.0, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def test_a_joint_across_a_quarter_of_the_view_is_found_and_the_minimum_does_not_set_confidence():
+    """The shortest joint is min_length_frac of the short side (0.25: 256 px at 1024); a joint
+    of 280 px is found, and refused at 0.3. The line search's raw confidence of a line long
+    enough either way does not follow the minimum: the evidence models are fitted on it."""
+    short = plates_crossing_part_of_the_view(280)
+    assert DetectorConfig().min_length_frac == 0.25
+    found = SeamDetector().detect(short)
+    assert found.found and abs(found.polyline_px[0][0] - 650.0) < 2.0, found.reason
+    refused = SeamDetector(DetectorConfig(min_length_frac=0.3)).detect(short)
+    assert not refused.found and 'minimum joint length' in refused.reason
+    longer = plates_crossing_part_of_the_view(420)
+    raw = [line_search.find_seam(longer, DetectorConfig(min_length_frac=f)) for f in (0.25, 0.3)]
+    assert all(r.found for r in raw)
+    assert raw[0].confidence == pytest.approx(raw[1].confidence)

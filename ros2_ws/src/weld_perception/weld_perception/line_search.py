@@ -48,6 +48,10 @@ _SPREAD_DEG = 2            # [deg] a pixel votes for lines within this of its ow
 _PEAKS_PER_SCALE = 6       # Hough peaks verified per scale
 _MAX_VOTERS = 30000        # strongest evidence pixels that vote
 _VERIFIED = 5              # best screened proposals that are verified and refitted
+# [1 of the short side] a line this long has the full length factor of the raw confidence.
+# Fixed, not a multiple of min_length_frac: the evidence models are fitted on the raw
+# confidence, and a shorter minimum joint must not raise the confidence of every longer line.
+CLEAR_JOINT_FRAC = 0.45
 
 
 @dataclasses.dataclass
@@ -401,12 +405,13 @@ def same_line(a, b) -> bool:
     return abs((mid - b.p0) @ np.array([-db[1], db[0]])) <= 3.0
 
 
-def confidence_of(cand: _Candidate, runner_up: _Candidate | None, min_len: float,
+def confidence_of(cand: _Candidate, runner_up: _Candidate | None, clear_len: float,
                   clutter: float = 0.0) -> float:
     """[0..1] from the evidence: each factor is 1 for a clear joint and falls to 0.
 
     Fraction of confirming profiles (0.5 -> 0, 0.9 -> 1), median depth (1 at twice the
-    minimum, ~ 30 % darker than the darker side), length (1 at 1.5 x the minimum joint),
+    minimum, ~ 30 % darker than the darker side), length (1 at clear_len: CLEAR_JOINT_FRAC of
+    the short side),
     straightness (RMS of the dip centres about the line, against the dip's scale), symmetry of
     the two flanks (0.35 -> 0, 0.65 -> 1) and the margin over the next distinct candidate line,
     accepted or not (a second line with as much evidence halves it), and the clutter of lines
@@ -414,7 +419,7 @@ def confidence_of(cand: _Candidate, runner_up: _Candidate | None, min_len: float
     """
     f_confirm = np.clip((cand.frac - 0.5) / 0.4, 0.0, 1.0)
     f_depth = np.clip(cand.depth / 0.3, 0.0, 1.0)
-    f_length = np.clip(cand.length / (1.5 * min_len), 0.0, 1.0)
+    f_length = np.clip(cand.length / clear_len, 0.0, 1.0)
     f_straight = np.clip(1.5 - cand.rms / (1.0 + 0.5 * cand.sigma), 0.0, 1.0)
     f_flank = np.clip((cand.flank - 0.35) / 0.3, 0.0, 1.0)
     ratio = runner_up.score / cand.score if runner_up is not None and cand.score > 0 else 0.0
@@ -462,7 +467,8 @@ def find_seam(image: np.ndarray, cfg) -> SeamResult:
     result = SeamResult(
         found=True, polyline_px=poly, gap_px=gap,
         orientation=classify_orientation(poly), joint_type=JOINT_UNKNOWN,
-        confidence=confidence_of(best, runner_up, min_len, search.clutter(best)),
+        confidence=confidence_of(best, runner_up, CLEAR_JOINT_FRAC * search.short,
+                                 search.clutter(best)),
         edges_px=(poly - n * gap / 2, poly + n * gap / 2), detector=NAME,
         reason=f'dark line confirmed by {best.frac:.0%} of the profiles along it; joint type '
                'not determined')
@@ -497,11 +503,11 @@ def track_seam(image: np.ndarray, prior: SeamResult, cfg) -> SeamResult:
                       depth=float(np.median(depth[good])), width=float(np.median(width[good])),
                       rms=float(np.sqrt(np.mean(resid ** 2))),
                       flank=float(np.median(flanks[good])), sigma=sigma)
-    min_len = cfg.min_length_frac * search.short
     poly = order_start_to_end(ends)
     n = np.array([-(poly[1] - poly[0])[1], (poly[1] - poly[0])[0]]) / max(cand.length, 1e-9)
     result = dataclasses.replace(
         prior_w, polyline_px=poly, gap_px=cand.width, orientation=classify_orientation(poly),
-        confidence=min(prior.confidence, confidence_of(cand, None, min_len)),
+        confidence=min(prior.confidence, confidence_of(cand, None,
+                                                       CLEAR_JOINT_FRAC * search.short)),
         edges_px=(poly - n * cand.width / 2, poly + n * cand.width / 2))
     return rescaled(result, factor)

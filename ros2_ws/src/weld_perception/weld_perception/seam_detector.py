@@ -63,7 +63,7 @@ class DetectorConfig:
     polarity: str = 'dark'            # 'dark': the gap is darker than the plates; 'bright'
     coarse_size: int = 640            # [px] the coarse image's long side is at most this
     max_gap_px: float = 20.0          # [px] widest gap expected
-    min_length_frac: float = 0.3      # [1] shortest joint, as a fraction of the image's short side
+    min_length_frac: float = 0.25     # [1] shortest joint, as a fraction of the image's short side
     min_contrast: float = 0.25        # [1] gap darker than the plates by at least this fraction
     coarse_contrast: float = 0.3      # [1] line-strength threshold in the coarse search
     station_step_px: float = 8.0      # [px] spacing of the full-resolution profiles
