@@ -411,11 +411,10 @@ def confidence_of(cand: _Candidate, runner_up: _Candidate | None, clear_len: flo
 
     Fraction of confirming profiles (0.5 -> 0, 0.9 -> 1), median depth (1 at twice the
     minimum, ~ 30 % darker than the darker side), length (1 at clear_len: CLEAR_JOINT_FRAC of
-    the short side),
-    straightness (RMS of the dip centres about the line, against the dip's scale), symmetry of
-    the two flanks (0.35 -> 0, 0.65 -> 1) and the margin over the next distinct candidate line,
-    accepted or not (a second line with as much evidence halves it), and the clutter of lines
-    parallel to it (``LineSearch.clutter``: 0.2 -> 1, 0.6 -> 0).
+    the short side), straightness (RMS of the dip centres about the line, against the dip's
+    scale), symmetry of the two flanks (0.35 -> 0, 0.65 -> 1) and the margin over the next
+    distinct candidate line, accepted or not (a second line with as much evidence halves it),
+    and the clutter of lines parallel to it (``LineSearch.clutter``: 0.2 -> 1, 0.6 -> 0).
     """
     f_confirm = np.clip((cand.frac - 0.5) / 0.4, 0.0, 1.0)
     f_depth = np.clip(cand.depth / 0.3, 0.0, 1.0)

@@ -48,8 +48,7 @@ _EVIDENCE = 0.02            # ridge strength that votes in the Hough transform
 _PEAKS = 8                  # Hough peaks verified
 _REFINE_SEARCH = 1.5        # [map px] the image's own line is looked for this far across
 _TRACK_SEARCH = 2.0         # [work px] how far a still seam is looked for across itself
-_RIVAL = 0.6                # a second distinct ridge with this share of the best's evidence
-#                             makes the choice unknown
+_RIVAL = 0.6                # a distinct ridge with this share of the best's evidence contends
 _SAME_DEG = 4.0             # [deg] a found line within this angle of a ridge ...
 _SAME_FRAC = 0.02           # [1] ... and this near it (of the map's long side) lies on it
 
@@ -222,7 +221,7 @@ def find_seams(image: np.ndarray, the_map: NetMap, cfg
     prob, factor, cands = the_map.prob, the_map.factor, the_map.ridges
     if not cands:
         return [], f'the seam network marks no straight line (P >= {cfg.net_min_p})'
-    min_len = cfg.min_length_frac * min(prob.shape)
+    min_len = _min_joint(prob, cfg)
     if cands[0].length < min_len:
         return [], (f'the seam network\'s longest straight line is '
                     f'{cands[0].length * factor:.0f} px, shorter than the minimum joint '
@@ -238,6 +237,11 @@ def find_seams(image: np.ndarray, the_map: NetMap, cfg
         else:
             reason = reason or seam.reason
     return found, reason
+
+
+def _min_joint(prob: np.ndarray, cfg) -> float:
+    """[map px] the shortest joint (min_length_frac of the map's short side)."""
+    return cfg.min_length_frac * min(prob.shape)
 
 
 class _ImageLine:
@@ -332,7 +336,7 @@ def check(image: np.ndarray, the_map: NetMap, answer: SeamResult, cfg) -> Check:
     if own is None:
         return Check(seen=answer.orientation == ORIENTATION_CURVED)
     ridge = preferred_ridge(cands, own)
-    if ridge is None or ridge.length < cfg.min_length_frac * min(prob.shape):
+    if ridge is None or ridge.length < _min_joint(prob, cfg):
         return Check(seen=True)
     return Check(seen=True, preferred=_with_evidence(image, *seam_of(
         _ImageLine(image, cfg), ridge, own, prob.shape, factor, ends_may_lie_on_plate=False)))

@@ -50,6 +50,17 @@ def supervisor_with(plan: WeldTrajectory, state: int, plan_sec: int) -> sv.Super
     return s
 
 
+def started(monkeypatch):
+    """A supervisor whose start was asked, the driver waiting with plan 7, on a clock [s] the
+    test moves: (clock, monitor, supervisor)."""
+    clock = [100.0]
+    monkeypatch.setattr(sv.time, 'monotonic', lambda: clock[0])
+    monitor = FakeMonitor()
+    s = supervisor_with(plan_stamped(7), WAITING, 7)
+    s._maybe_start(monitor)
+    return clock, monitor, s
+
+
 def test_the_driver_waits_with_a_plan_only_when_its_state_names_one_of_this_run():
     ours = {7 * 10**9: plan_stamped(7), 8 * 10**9: plan_stamped(8)}
     assert sv.driver_waits_with([(0, WAITING, 0.0, 0.0, 7 * 10**9, '')], ours)
@@ -74,12 +85,7 @@ def test_no_start_is_asked_before_the_driver_holds_the_plan():
 
 
 def test_a_refused_start_is_asked_again_and_a_final_refusal_ends_the_run(monkeypatch, capsys):
-    clock = [100.0]
-    monkeypatch.setattr(sv.time, 'monotonic', lambda: clock[0])
-    monitor = FakeMonitor()
-    s = supervisor_with(plan_stamped(7), WAITING, 7)
-    s._stable_since = clock[0] - 2 * sv.SETTLE_S
-    s._maybe_start(monitor)
+    clock, monitor, s = started(monkeypatch)
     assert monitor.requests == 1
     for attempt in range(1, sv.START_ATTEMPTS):
         monitor.answer(False, 'no answer from the bus process in 2.0 s')
@@ -97,12 +103,7 @@ def test_a_refused_start_is_asked_again_and_a_final_refusal_ends_the_run(monkeyp
 
 
 def test_a_refusal_is_final_when_the_driver_no_longer_waits_with_the_plan(monkeypatch):
-    clock = [100.0]
-    monkeypatch.setattr(sv.time, 'monotonic', lambda: clock[0])
-    monitor = FakeMonitor()
-    s = supervisor_with(plan_stamped(7), WAITING, 7)
-    s._stable_since = clock[0] - 2 * sv.SETTLE_S
-    s._maybe_start(monitor)
+    clock, monitor, s = started(monkeypatch)
     monitor.answer(False, 'e-stop is active: clear /weld/estop first')
     s.records.execution.append((time.time_ns(), ExecutionState.STATE_ESTOP, 0.0, 0.0, 0, ''))
     assert s._follow_start(monitor) is None
@@ -113,12 +114,7 @@ def test_a_refusal_is_final_when_the_driver_no_longer_waits_with_the_plan(monkey
 
 def test_a_refusal_after_the_weld_began_changes_nothing(monkeypatch):
     """'already executing': an earlier request went through; the weld runs on."""
-    clock = [100.0]
-    monkeypatch.setattr(sv.time, 'monotonic', lambda: clock[0])
-    monitor = FakeMonitor()
-    s = supervisor_with(plan_stamped(7), WAITING, 7)
-    s._stable_since = clock[0] - 2 * sv.SETTLE_S
-    s._maybe_start(monitor)
+    clock, monitor, s = started(monkeypatch)
     monitor.answer(False, 'already executing')
     s.records.execution.append((time.time_ns(), EXECUTING, 0.1, 0.01, 7 * 10**9, ''))
     for _ in range(2 * sv.START_ATTEMPTS):
