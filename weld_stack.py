@@ -17,9 +17,10 @@ Exit codes: 0 weld done (or a run stopped cleanly), 1 a node process died, 2 ref
 (bad argument, calibration or model file that does not match, a --report or --record path that
 cannot be written or would overwrite data, weld nodes of another stack already in the ROS
 domain), 3 weld aborted (fault, e-stop, or the driver refused the start), 4 no finished weld
-in --timeout, 130 interrupted (Ctrl-C / SIGTERM), after a clean shutdown in every case: arc off
-first, then motion, then the other nodes. Operator-started runs (--hardware) end with their
-weld the same way. Every node ends when this script dies, whatever kills it (the kernel sends
+in --timeout (with why no plan came, e.g. a seam below anfis_ik's min_confidence), 130
+interrupted (Ctrl-C / SIGTERM), after a clean shutdown in every case: arc off first, then
+motion, then the other nodes. Operator-started runs (--hardware) end with their weld the same
+way. Every node ends when this script dies, whatever kills it (the kernel sends
 it SIGTERM).
 """
 

@@ -7,4 +7,5 @@ anfis_ik:
     point_spacing: 0.001        # [m] arc length between solved seam points
     refine_steps: 2             # DLS Jacobian steps after the ANFIS; 0 = pure ANFIS (the paper)
     max_position_error: 0.0001  # [m] refuse a seam whose worst |FK(q) - target| exceeds it
+    min_confidence: 0.5         # [1] refuse a found seam with a lower confidence; 0 = none
     run_id: ''                  # the run this node belongs to (set by weld_stack.py); '' = by hand

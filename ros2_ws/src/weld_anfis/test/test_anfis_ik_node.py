@@ -15,7 +15,7 @@ PARAMS = ROOT / 'ros2_ws' / 'src' / 'weld_anfis' / 'config' / 'anfis_ik.yaml'
 NODE = ROOT / 'ros2_ws' / 'install' / 'weld_anfis' / 'lib' / 'weld_anfis' / 'anfis_ik'
 
 
-def seam_message(points, stamp_sec=1234, found=True, reason=''):
+def seam_message(points, stamp_sec=1234, found=True, reason='', confidence=1.0):
     from geometry_msgs.msg import Point
     from weld_msgs.msg import SeamPath
     msg = SeamPath()
@@ -25,7 +25,7 @@ def seam_message(points, stamp_sec=1234, found=True, reason=''):
     msg.found = found
     msg.reason = reason
     msg.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
-    msg.confidence = 1.0
+    msg.confidence = confidence
     return msg
 
 
@@ -174,6 +174,41 @@ def test_in_process_refusals_are_logged_once_and_nothing_is_published(ros_contex
         assert got[0].header.stamp.sec == 7 and len(got[0].points) == 11
         node._on_seam(seam_message(off))
         assert len([t for level, t in log.lines if level == 'warning']) == 3
+    finally:
+        ros_context.executor.remove_node(node)
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('least', [0.5, 0.0])
+def test_a_seam_the_detector_is_not_sure_of_is_not_planned(ros_context, least):
+    """Below min_confidence nothing is published and the refusal names both numbers; NaN is
+    refused at any setting; min_confidence 0 solves every found seam."""
+    from rclpy.parameter import Parameter
+
+    from weld_anfis.anfis_ik_node import AnfisIkNode
+    from weld_msgs.msg import JointPath
+    from weld_msgs.qos import JOINT_PATH, qos_for
+
+    node = AnfisIkNode(context=ros_context.context,
+                       parameter_overrides=[Parameter('min_confidence', value=least)])
+    ros_context.executor.add_node(node)
+    got = []
+    ros_context.node.create_subscription(JointPath, JOINT_PATH, got.append, qos_for(JOINT_PATH))
+    log = _Recorder()
+    node.get_logger = lambda: log
+    line = [(0.20, 0.0, 0.0), (0.21, 0.0, 0.0)]
+    try:
+        assert ros_context.spin_until(lambda: node.pub.get_subscription_count() > 0, 30)
+        node._on_seam(seam_message(line, stamp_sec=1, confidence=float('nan')))
+        node._on_seam(seam_message(line, stamp_sec=2, confidence=0.3))
+        node._on_seam(seam_message(line, stamp_sec=3, confidence=0.5))
+        assert ros_context.spin_until(lambda: bool(got) and got[-1].header.stamp.sec == 3, 10)
+        assert node._counts['published'] == (1 if least else 2)     # JOINT_PATH keeps one
+        warnings = [t for level, t in log.lines if level == 'warning']
+        assert len(warnings) == 1 and 'confidence nan < min_confidence' in warnings[0]
+        assert node._counts['refused'] == (2 if least else 1)
+        node._on_seam(seam_message(line, stamp_sec=4, confidence=0.3))
+        assert ('confidence 0.30 < min_confidence 0.50' in node._last['message']) == bool(least)
     finally:
         ros_context.executor.remove_node(node)
         node.destroy_node()

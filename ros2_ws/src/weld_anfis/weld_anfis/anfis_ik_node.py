@@ -3,9 +3,10 @@
 Each found seam is resampled at point_spacing, raised to the torch (seam z + CTWD of the arm
 file), solved by the trained ANFIS and refine_steps damped-least-squares steps, and published
 with the SeamPath's stamp (so latency camera frame -> joint path can be measured downstream). A
-seam with any point outside the trained volume, the reach or the joint limits, or whose error
-exceeds max_position_error, is refused: nothing is published, the reason (with coordinates) is
-logged once per kind of refusal and shown on /diagnostics. While the driver executes a weld
+seam whose confidence is below min_confidence (the detector is not sure it is the joint), with
+any point outside the trained volume, the reach or the joint limits, or whose error exceeds
+max_position_error, is refused: nothing is published, the reason (with coordinates) is logged
+once per kind of refusal and shown on /diagnostics. While the driver executes a weld
 (/weld/execution_state EXECUTING) seams are counted but not solved: the driver never switches
 plans mid-weld, so every plan made then was thrown away (69 per tracked weld, each 2,300-2,900
 points through IK, the planner and the driver's deserialisation); the first seam after the weld
@@ -120,6 +121,12 @@ class AnfisIkNode(Node):
             return
         if not msg.points:
             self._refuse('empty', 'seam found=true but without points: refused')
+            return
+        least = float(self.get_parameter('min_confidence').value)
+        if not msg.confidence >= least:        # NaN is refused too
+            self._refuse('confidence', f'seam refused, nothing published: confidence '
+                                       f'{msg.confidence:.2f} < min_confidence {least:.2f} '
+                                       '(the detector is not sure this is the joint)')
             return
         seam = np.array([(p.x, p.y, p.z) for p in msg.points], dtype=float)
         steps = int(self.get_parameter('refine_steps').value)

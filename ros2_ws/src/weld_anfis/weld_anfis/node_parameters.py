@@ -18,5 +18,9 @@ ANFIS_IK = ParameterTable('anfis_ik', [
             "damped-least-squares Jacobian steps after the ANFIS; 0 = the paper's pure ANFIS"),
     double('max_position_error', 1e-4, 'm', 1e-12, 0.01,
            'refuse a seam when any point has |FK(q) - target| above this'),
+    double('min_confidence', 0.5, '1', 0.0, 1.0,
+           "refuse a found seam whose confidence (the detector's P(right), which "
+           'bench/perception.py checks) is below this: nothing is planned, so nothing moves '
+           'and no arc strikes; 0 = solve every found seam'),
     RUN_ID,
 ], config_file='weld_anfis/config/anfis_ik.yaml')

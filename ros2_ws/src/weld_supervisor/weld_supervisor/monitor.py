@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image, JointState
@@ -52,6 +53,8 @@ class Monitor(Node):
         self.create_subscription(ExecutionState, qos.EXECUTION_STATE, records.add_execution,
                                  deep)
         self.create_subscription(TorchState, qos.TORCH_STATE, records.add_torch, deep)
+        self.create_subscription(DiagnosticArray, qos.DIAGNOSTICS, records.add_diagnostics,
+                                 qos.qos_for(qos.DIAGNOSTICS))
         self.create_subscription(JointState, qos.JOINT_STATES, self._on_joints,
                                  _history(qos.FEEDBACK, 500))
         self.estop_pub = self.create_publisher(Bool, qos.ESTOP, qos.qos_for(qos.ESTOP))

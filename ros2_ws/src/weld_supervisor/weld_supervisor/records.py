@@ -6,6 +6,7 @@ from __future__ import annotations
 import collections
 import threading
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import Image
 from weld_msgs.msg import ExecutionState, SeamPath, TorchState, TrackingCorrection, WeldTrajectory
 
@@ -15,6 +16,8 @@ TORCH_NAMES = {v: k[len('STATE_'):] for k, v in vars(TorchState).items()
                if k.startswith('STATE_') and isinstance(v, int)}
 MAX_TRAJECTORIES = 200     # plans kept by stamp, so the report finds the one executed
 MAX_GROUND_TRUTHS = 20000  # moving ground truth kept (30 fps for 11 minutes)
+#: The nodes that turn a seam into a plan: their /diagnostics say why no plan came.
+PLANNING_NODES = ('anfis_ik', 'trajectory_planner')
 
 
 def stamp_ns(stamp) -> int:
@@ -52,6 +55,7 @@ class Records:
         self.joint_states: list[tuple[int, list[float]]] = []
         self.torch: list[tuple[int, int, bool]] = []
         self.relay_switches: list[tuple[int, int, bool]] = []
+        self.plan_problems: dict[str, str] = {}     # node -> its last WARN/ERROR ('' when OK)
 
     def _ours(self, msg) -> bool:
         if msg.run_id == self.run_id:
@@ -98,6 +102,25 @@ class Records:
         with self.lock:
             self.execution.append((stamp_ns(msg.header.stamp), msg.state, msg.time_from_start,
                                    msg.progress, stamp_ns(msg.plan_stamp), msg.reason))
+
+    def add_diagnostics(self, msg: DiagnosticArray):
+        """Keep what the planning nodes of this run last said was wrong ('' once OK)."""
+        with self.lock:
+            for status in msg.status:
+                node = status.name.split(':')[0]
+                run = [kv.value for kv in status.values if kv.key == 'run_id']
+                if node not in PLANNING_NODES or run != [self.run_id]:
+                    continue
+                bad = status.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+                self.plan_problems[node] = status.message if bad else ''
+
+    def plan_problem(self) -> str:
+        """Why the seam gave no plan, from the first planning node that said ('' if none);
+        hold `lock`."""
+        for node in PLANNING_NODES:
+            if self.plan_problems.get(node):
+                return f'{node}: {self.plan_problems[node]}'
+        return ''
 
     def add_torch(self, msg: TorchState):
         with self.lock:

@@ -166,6 +166,7 @@ class Supervisor:
             exec_state = r.execution[-1] if r.execution else None
             torch = r.torch[-1] if r.torch else None
             seam_msgs = r.seam_msgs
+            problem = r.plan_problem()
         if seam is not None:
             from weld_geometry.polyline import arc_length
             import numpy as np
@@ -176,7 +177,7 @@ class Supervisor:
             seam_txt = f'seam not found ({seam_msgs} frames)' if seam_msgs else 'seam: waiting'
         plan_txt = (f'plan {plan.trajectory.points[-1].time_from_start.sec} s '
                     f'@ {plan.travel_speed * 1e3:.1f} mm/s' if plan and plan.trajectory.points
-                    else 'no plan')
+                    else f'no plan ({problem})' if problem else 'no plan')
         state = EXEC_NAMES.get(exec_state[1], '?') if exec_state else 'no driver state'
         progress = f' {exec_state[3] * 100:.0f}%' if exec_state else ''
         arc = TORCH_NAMES.get(torch[1], '?') if torch else '?'
@@ -189,6 +190,12 @@ class Supervisor:
                 print(f'\nweld_stack: weld {state}: {exec_state[5]}', flush=True)
                 code = EXIT_ABORTED
         return line, state, code
+
+    def _no_plan_reason(self) -> str:
+        """'; no plan: <why>' when the run has no plan and a planning node said why."""
+        with self.records.lock:
+            problem = '' if self.records.latest_plan else self.records.plan_problem()
+        return f'; no plan: {problem}' if problem else ''
 
     def _print_status(self, line: str):
         now = time.monotonic()
@@ -336,8 +343,8 @@ class Supervisor:
                 timed = self.options.start == 'auto' or self.start_requested
                 if (code is None and self.driver_here and timed
                         and time.monotonic() > deadline):
-                    print(f'\nweld_stack: no finished weld after {self.options.timeout:.0f} s',
-                          file=sys.stderr)
+                    print(f'\nweld_stack: no finished weld after {self.options.timeout:.0f} s'
+                          f'{self._no_plan_reason()}', file=sys.stderr)
                     code = EXIT_TIMEOUT
         finally:
             if sys.stdout.isatty():
