@@ -121,8 +121,10 @@ def tangents(points: np.ndarray) -> np.ndarray:
     no length (repeated points) stays zero.
     """
     p = np.asarray(points, dtype=float)
-    if len(p) > 2:
-        t = np.gradient(p, axis=0)
+    if len(p) > 2:      # what np.gradient(p, axis=0) gives, without its per-call overhead
+        t = np.empty_like(p)
+        t[1:-1] = (p[2:] - p[:-2]) / 2.0
+        t[0], t[-1] = p[1] - p[0], p[-1] - p[-2]
     else:
         t = np.repeat(p[-1:] - p[:1], len(p), axis=0)
     return t / np.maximum(np.linalg.norm(t, axis=1), 1e-12)[:, None]

@@ -224,11 +224,14 @@ def sample_profiles(image: np.ndarray, stations: np.ndarray, normals: np.ndarray
                      half: int) -> np.ndarray:
     """Grey profiles (K, 2 half + 1) [0..255] across the seam, averaged over 3 parallel lines."""
     offs = np.arange(-half, half + 1, dtype=np.float32)
-    tang = np.column_stack([normals[:, 1], -normals[:, 0]]).astype(np.float32)
-    base = stations.astype(np.float32)[:, None, :] + normals.astype(np.float32)[:, None, :] * \
-        offs[None, :, None]
-    maps = np.concatenate([base + tang[:, None, :] * d for d in (-2.0, 0.0, 2.0)], axis=0)
-    sampled = cv2.remap(image, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+    s, n = stations.astype(np.float32), normals.astype(np.float32)
+    # x and y maps apart, each (3 K, 2 half + 1): numpy broadcasts over a last axis of 2 about
+    # 5x slower (this was most of a tracked frame's sampling)
+    maps = []
+    for c, along in ((0, n[:, 1, None]), (1, -n[:, 0, None])):      # x, y; along the joint
+        base = s[:, c, None] + n[:, c, None] * offs[None, :]
+        maps.append(np.concatenate([base + along * d for d in (-2.0, 0.0, 2.0)], axis=0))
+    sampled = cv2.remap(image, maps[0], maps[1], cv2.INTER_LINEAR,
                         borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
     if sampled.ndim == 3:
         sampled = sampled[..., :3] @ GRAY_WEIGHTS

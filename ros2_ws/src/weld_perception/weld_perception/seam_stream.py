@@ -78,6 +78,7 @@ class SeamStream:
         self.detector = detector
         self.redetect_period = int(redetect_period)
         self._camera: CameraModel | None = None
+        self._fitted = None      # (camera, (width, height), its CameraFit) of the last frame
         self.filter = TemporalFilter(metres_per_px=self._px_to_base, **filter_args)
         self.counts = {SEARCHED: 0, TRACKED: 0, REDETECTED: 0, REFUSED: 0, 'rejected': 0,
                        'held': 0}
@@ -107,7 +108,7 @@ class SeamStream:
         fitted, note = None, ''
         if camera is not None:
             h, w = np.asarray(image).shape[:2]
-            fit = fit_camera_to_image(camera, w, h)
+            fit = self._fit(camera, w, h)
             if not fit.ok:
                 return self._refuse(fit.reason, stamp_s)
             fitted, note = fit.camera, fit.note
@@ -119,6 +120,13 @@ class SeamStream:
         self.counts['held'] += int(filtered.held)
         return StreamStep(filtered=filtered, raw=raw, action=action, camera=fitted,
                           stamp_s=stamp_s, note=note)
+
+    def _fit(self, camera: CameraModel, width: int, height: int):
+        """fit_camera_to_image, made again only for another camera object or image size."""
+        if self._fitted is None or self._fitted[0] is not camera or \
+                self._fitted[1] != (width, height):
+            self._fitted = (camera, (width, height), fit_camera_to_image(camera, width, height))
+        return self._fitted[2]
 
     def _detect(self, image: np.ndarray) -> tuple[SeamResult, str]:
         shape = tuple(np.asarray(image).shape[:2])
