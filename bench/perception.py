@@ -333,9 +333,9 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
     the hard set's, nor the network's training seed): on each image where the gap and line
     searches give no seam the evidence model accepts or one the network marks no ridge along
     (where the detector runs the net search), each of its contending lines, and on each where
-    they do and the network prefers another line (net_search.check), that line; each with its
-    evidence, right or not; logistic fit of right on confidence.NET_MODEL_FEATURES. Both
-    halves of the hard set stay held out."""
+    they do and the network prefers another line (net_search.check), that line
+    (SeamDetector.net_candidates); each with its evidence, right or not; logistic fit of right
+    on confidence.NET_MODEL_FEATURES. Both halves of the hard set stay held out."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
     from weld_perception.confidence import NET_MODEL_FEATURES, fit_evidence_model
@@ -353,17 +353,9 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
             unplaced += 1                   # no camera placement shows its seam: no scene
             continue
         work, factor = work_image(frame.image, detector.config.work_max_side)
-        classical = detector._search(work)
-        the_map = net_search.net_map(work, net, detector.config)
-        checked = net_search.check(work, the_map, classical, detector.config) \
-            if classical.found else None
-        if checked is not None and checked.seen:
-            if checked.preferred is None:
-                continue
-            # the line the network prefers to the classical one
-            found = [checked.preferred] if checked.preferred[0].found else []
-        else:   # where the detector runs the net search
-            found, _ = net_search.candidates(work, the_map, detector.config)
+        found = detector.net_candidates(work, net)
+        if found is None:
+            continue
         images += 1
         size = (frame.image.shape[1], frame.image.shape[0])
         truth = frame.line_px if frame.has_seam else None

@@ -10,7 +10,7 @@ import pytest
 
 from weld_perception import net_search, seam_net
 from weld_perception.camera_model import config_dir
-from weld_perception.confidence import EVIDENCE_FEATURES, EvidenceModel
+from weld_perception.confidence import EVIDENCE_FEATURES, NET_MODEL_FEATURES, EvidenceModel
 from weld_perception.seam_detector import DetectorConfig, SeamDetector
 from weld_perception.seam_metrics import line_match
 from weld_perception.seam_result import SeamResult
@@ -225,6 +225,9 @@ def test_a_line_the_network_marks_longer_and_more_strongly_replaces_the_gap_sear
     alone = kept._verified(image, kept._detect_native(image))
     assert alone.found and abs(alone.endpoints_px[1] - 300.0) < 2.0, alone.reason
     result = kept.detect(image)
+    weighed = kept.net_candidates(image)    # what the net model weighs (and is fitted on)
+    assert len(weighed) == 1 and abs(weighed[0][0].endpoints_px[1] - 699.0) < 2.0
+    assert set(NET_MODEL_FEATURES) <= set(weighed[0][1])
     if expect == 'net':
         assert result.found and result.detector == net_search.NAME, result.reason
         assert abs(result.endpoints_px[1] - 699.0) < 2.0
@@ -244,6 +247,8 @@ def test_a_line_the_network_marks_longer_and_more_strongly_replaces_the_gap_sear
                                   net=MapNet(prob, 4.0), net_evidence=kept.net_evidence)):
         same = detector.detect(image)
         assert same.found and np.allclose(same.endpoints_px, alone.endpoints_px)
+    assert SeamDetector(evidence=kept.evidence, net=MapNet(agree, 4.0),
+                        net_evidence=kept.net_evidence).net_candidates(image) is None
 
 
 def test_the_network_prefers_a_ridge_only_when_it_beats_the_answers_in_length_and_p():
@@ -287,6 +292,7 @@ def test_a_line_the_network_prefers_that_runs_into_a_plate_leaves_the_joint_unkn
     result = detector.detect(image)
     assert not result.found
     assert 'runs into a plate past one end' in result.reason, result.reason
+    assert detector.net_candidates(image) is None
 
 
 def test_a_straight_line_the_network_marks_no_ridge_along_is_not_taken_for_the_joint():
@@ -298,3 +304,4 @@ def test_a_straight_line_the_network_marks_no_ridge_along_is_not_taken_for_the_j
     assert gap.found
     result = detector.detect(image)
     assert not result.found and 'marks no straight ridge along it' in result.reason
+    assert detector.net_candidates(image) == []     # the net search's lines: none

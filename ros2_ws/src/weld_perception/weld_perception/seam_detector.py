@@ -189,6 +189,27 @@ class SeamDetector:
             return boundary
         return no_seam(f'{result.reason}; boundary search: {boundary.reason}', self.name)
 
+    def net_candidates(self, image: np.ndarray, net: SeamNet | None = None
+                       ) -> list[tuple[SeamResult, dict]] | None:
+        """The lines the net search's evidence model weighs in an image of at most
+        ``work_max_side`` px, each with its evidence (what that model is fitted on): the line
+        the network prefers to the gap or line search's (net_search.check), or, where those
+        give no seam or one the network marks no ridge along, the net search's contending
+        lines. None where the model weighs none (the network agrees with the classical line,
+        or the line it prefers runs into a plate past one end).
+
+        :param net: the seam network; default: this detector's
+        """
+        net = net or self.net
+        result = self._verified(image, self._detect_native(image))
+        the_map = net_search.net_map(image, net, self.config)
+        if result.found:
+            checked = net_search.check(image, the_map, result, self.config)
+            if checked.seen:
+                preferred = checked.preferred
+                return [preferred] if preferred is not None and preferred[0].found else None
+        return net_search.candidates(image, the_map, self.config)[0]
+
     def _learned(self, image: np.ndarray, the_map: net_search.NetMap | None = None
                  ) -> SeamResult:
         """Of the seam network's lines, the one with the highest P(right), when that is at
