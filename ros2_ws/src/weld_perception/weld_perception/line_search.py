@@ -37,7 +37,7 @@ import math
 import cv2
 import numpy as np
 
-from weld_perception.seam_profiles import longest_run
+from weld_perception.seam_profiles import line_maps, longest_run
 from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
                                          no_seam, order_start_to_end, rescaled, to_gray)
 
@@ -210,12 +210,9 @@ class LineSearch:
         search = max(2.0, sigma)
         half = int(math.ceil(search + outer + 1))
         offs = np.arange(-half, half + 1, dtype=np.float32)
-        base = stations[:, None, :] + n[None, None, :] * offs[None, :, None]
         along = np.arange(-_ALONG, _ALONG + 1, dtype=np.float32)
-        grid = (base[None] + along[:, None, None, None] * d[None, None, None, :]).astype(
-            np.float32).reshape(-1, len(offs), 2)
-        sampled = cv2.remap(self.logi, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REFLECT)
+        sampled = cv2.remap(self.logi, *line_maps(stations, n, offs, d, along),
+                            cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
         prof = sampled.reshape(len(along), len(stations), len(offs)).mean(axis=0)
         rows = np.arange(len(stations))
         near = np.abs(offs) <= search

@@ -37,7 +37,7 @@ from weld_perception.confidence import seam_evidence
 from weld_perception.line_search import (clip_to_image, distinct_lines, hough_peaks,
                                          valley_evidence, work_gray)
 from weld_perception.seam_net import SeamNet
-from weld_perception.seam_profiles import longest_run
+from weld_perception.seam_profiles import line_maps, longest_run
 from weld_perception.seam_result import (JOINT_UNKNOWN, ORIENTATION_CURVED, SeamResult,
                                          classify_orientation, no_seam, order_start_to_end)
 
@@ -81,8 +81,7 @@ def _profiles(prob: np.ndarray, p0: np.ndarray, p1: np.ndarray):
     k = np.arange(0.0, length + 1e-6, 1.0)
     stations = p0 + k[:, None] * d
     offs = np.arange(-_ACROSS, _ACROSS + 0.25, 0.5, dtype=np.float32)   # half-pixel steps
-    grid = (stations[:, None, :] + offs[None, :, None] * n[None, None, :]).astype(np.float32)
-    prof = cv2.remap(prob, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
+    prof = cv2.remap(prob, *line_maps(stations, n, offs), cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
     peak = prof.max(axis=1)
     w = np.maximum(prof - 0.5 * peak[:, None], 0.0)
@@ -154,9 +153,7 @@ def refine(logi: np.ndarray, p0: np.ndarray, p1: np.ndarray, search: float
     stations = p0 + k[:, None] * d
     offs = np.arange(-search - 2.0, search + 2.0 + 1e-6, 0.25, dtype=np.float32)
     along = np.arange(-2, 3, dtype=np.float32)
-    grid = (stations[None, :, None, :] + offs[None, None, :, None] * n
-            + along[:, None, None, None] * d).astype(np.float32).reshape(-1, len(offs), 2)
-    prof = cv2.remap(logi, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
+    prof = cv2.remap(logi, *line_maps(stations, n, offs, d, along), cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REFLECT)
     prof = prof.reshape(len(along), len(stations), len(offs)).mean(axis=0)
     prof = cv2.GaussianBlur(prof, (0, 0), sigmaX=4.0, sigmaY=0.01)   # 1 px across

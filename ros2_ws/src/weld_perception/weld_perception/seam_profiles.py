@@ -301,6 +301,24 @@ def _side_level(p: np.ndarray, start: np.ndarray, rows: np.ndarray, towards: int
     return p[rows[:, None], idx].mean(axis=1)
 
 
+def line_maps(stations: np.ndarray, normal: np.ndarray, offs: np.ndarray,
+              direction: np.ndarray | None = None, along: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """``cv2.remap`` maps (x, y) of profiles across a straight line: stations (K, 2) [px] +
+    offs (M,) [px] along the line's normal (2,), each line repeated at along (A,) [px] along
+    its direction (2,); float32 (A K, M) each (K, M without along), computed in float64.
+
+    Made one axis at a time: numpy broadcasts over a last axis of 2 several times slower.
+    """
+    maps = []
+    for c in (0, 1):
+        axis = stations[:, c, None] + offs[None, :] * normal[c]
+        if along is not None:
+            axis = (axis[None] + along[:, None, None] * direction[c]).reshape(-1, len(offs))
+        maps.append(axis.astype(np.float32))
+    return maps[0], maps[1]
+
+
 def longest_run(valid: np.ndarray, max_break: int) -> tuple[int, int] | None:
     """(first, last) station of the longest run of valid stations with breaks <= max_break."""
     idx = np.nonzero(valid)[0]
