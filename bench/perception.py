@@ -133,7 +133,8 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
     """Both detectors on the labelled real photographs (../shared/real_seams, not in the repo):
     a positive is detected when both labelled points are within 5 px (at a 1280 px long side)
     of the detected line and the direction within 5 deg; a false seam is one found on a
-    negative. Median error over the positives found; the confident answers' precision."""
+    negative. Median error over the positives found; the confident answers' precision, and
+    the share of positives found right at confidence >= 0.5 (what the stack would weld)."""
     labels_file = real_dir / 'labels.json'
     if not labels_file.is_file():
         return {'real_set': 'absent'}
@@ -166,6 +167,9 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
             out['real_positives'] = positives
             out['real_confident_precision'] = round(float(np.mean(confident)), 4) \
                 if confident else None
+            # what the stack would weld: right at anfis_ik's default min_confidence (0.5)
+            out['real_weldable_rate'] = round(sum(confident) / positives, 4) \
+                if positives else None
     return out
 
 
