@@ -78,7 +78,8 @@ def test_a_weld_executed_as_planned_reports_the_plan(weld, tmp_path):
     assert json.loads((tmp_path / 'out' / 'summary.json').read_text()) == summary
     assert (tmp_path / 'out' / 'report.png').stat().st_size > 10_000
     text = format_summary(summary)
-    assert 'seam length          60.0 mm' in text
+    assert 'seam length          60.0 mm (confidence 0.90)' in text
+    assert summary['seam_confidence'] == pytest.approx(0.9)
     assert 'vs ground truth' in text
 
 

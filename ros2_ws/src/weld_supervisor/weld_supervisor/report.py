@@ -152,6 +152,7 @@ def analyse(records: Records, weld_seam: SeamPath, started_at_ns: int) -> dict:
         'torch': torch, 'executing': executing, 'seam_image': seam_image, 'detected': detected,
         'summary': {
             'seam_length_mm': round(plan.seam_length * 1e3, 3),
+            'seam_confidence': round(float(weld_seam.confidence), 3),   # P(right) welded on
             'planned_travel_speed_mm_s': round(plan.travel_speed * 1e3, 4),
             'achieved_travel_speed_mm_s': round(speed * 1e3, 4),
             'arc_on_s': round(arc_on_s, 3) if arc_on_s is not None else None,
@@ -313,7 +314,8 @@ def write_report(records: Records, weld_seam: SeamPath, out_dir: pathlib.Path,
 def format_summary(summary: dict) -> str:
     return '\n'.join([
         'weld summary',
-        f"  seam length          {summary['seam_length_mm']:.1f} mm",
+        f"  seam length          {summary['seam_length_mm']:.1f} mm (confidence "
+        f"{summary['seam_confidence']:.2f})",
         f"  travel speed         {summary['achieved_travel_speed_mm_s']:.3f} mm/s achieved, "
         f"{summary['planned_travel_speed_mm_s']:.3f} mm/s planned",
         (f"  arc on               {summary['arc_on_s']:.2f} s "
