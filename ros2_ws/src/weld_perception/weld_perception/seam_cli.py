@@ -351,7 +351,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True)
     d = sub.add_parser(
         'detect', help='find the seam in image files',
-        description='Find the seam in each image; one line (or JSON object) per image.',
+        description='Find the seam in each image; one line (or JSON object) per image. The '
+                    "confidence is the detector's P(right) that the line is the joint; the "
+                    "stack plans only seams at or above anfis_ik's min_confidence (0.5 by "
+                    'default).',
         epilog='Exit status: 0 when every image was read (found or not), 1 when any image was '
                'missing, truncated (a JPEG without its end-of-image marker, a PNG without '
                'IEND) or undecodable: such an image is reported as an error (with --json '
