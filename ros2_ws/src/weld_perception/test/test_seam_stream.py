@@ -92,7 +92,7 @@ def test_a_new_image_size_is_searched_not_tracked():
 
 def test_the_camera_is_fitted_to_the_image_or_the_frame_is_refused():
     cam = load_camera_model()                           # 1280 x 1024
-    det = ScriptedDetector([0.0, 0.0, 0.0])
+    det = ScriptedDetector([0.0, 0.0, 0.0, 0.0])
     stream = SeamStream(det)
     full = stream.feed(np.zeros((cam.height, cam.width), np.uint8), 0.0, cam)
     assert full.camera is cam and full.result.found
@@ -105,6 +105,9 @@ def test_the_camera_is_fitted_to_the_image_or_the_frame_is_refused():
     assert det.calls == ['detect', 'detect']            # nothing detected on the refused frame
     again = stream.feed(np.zeros((cam.height, cam.width), np.uint8), 0.6, cam)
     assert again.action == SEARCHED and again.filtered.frames_used == 1
+    # another calibration of the same size (camera_info changed): fitted anew, not the last's
+    other = dataclasses.replace(cam, camera_name='recalibrated')
+    assert stream.feed(np.zeros((cam.height, cam.width), np.uint8), 0.8, other).camera is other
 
 
 def test_stability_is_metric_with_a_camera_and_nan_without():
