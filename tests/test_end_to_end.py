@@ -81,7 +81,7 @@ def test_the_torch_follows_the_ground_truth_seam(bag, tmp_path, check_travel_spe
 
 @pytest.mark.parametrize('bag', [BAGS / f'{n}.mcap' for n in NEGATIVE], ids=lambda b: b.stem)
 def test_no_seam_no_weld(bag, tmp_path):
-    result = run_stack('--bag', bag, '--report', tmp_path, '--timeout', '8')
+    result = run_stack('--bag', bag, '--report', tmp_path, '--timeout', '5')
     assert result.returncode == 4, result.stdout[-3000:] + result.stderr[-3000:]
     assert 'seam not found' in result.stdout
     assert 'starting the weld' not in result.stdout
@@ -95,7 +95,7 @@ def test_a_seam_the_detector_is_not_sure_of_is_not_welded(tmp_path):
     params = tmp_path / 'sure.yaml'
     params.write_text('anfis_ik:\n  ros__parameters:\n    min_confidence: 1.0\n')
     result = run_stack('--bag', BAGS / 'horizontal.mcap', '--params', params, '--report',
-                       tmp_path, '--timeout', '6')
+                       tmp_path, '--timeout', '5')
     assert result.returncode == 4, result.stdout[-3000:] + result.stderr[-3000:]
     assert 'no plan (anfis_ik: seam refused, nothing published: confidence 0.9' in result.stdout
     assert 'no plan: anfis_ik: seam refused' in result.stderr
