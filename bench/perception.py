@@ -51,8 +51,8 @@ from weld_perception.seam_stream import SeamStream
 HARD_SEED = 12      # weld_sim.hard_scenes.HARD_SET_SEED (the set's default seed)
 BOUNDARY_L2 = 3.0   # L2 penalty of the boundary model's fit (few right candidates to fit on)
 NET_L2 = 1.0        # L2 penalty of the net search model's fit
-NET_FIT_SEED = 1013  # the scenes the net search's model is fitted on (the network: 1012)
-NET_FIT_SEAMS, NET_FIT_NEGATIVES = 800, 160
+FIT_SEED = 1013     # the scenes every evidence model is fitted on (the hard set: 12, the
+FIT_SEAMS, FIT_NEGATIVES = 800, 160  # network's training scenes: 1012)
 MAP_COMMENT = ('written by tools/env.sh python bench/perception.py --fit-confidence (or '
                '--fit-boundary: the boundary model only); refit after a detector change')
 CONFIDENCE_MAP = pathlib.Path(__file__).resolve().parent.parent / 'ros2_ws' / 'src' \
@@ -202,9 +202,10 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
     seam_metrics.detection_correct (the rule of ../shared/real_seams/score.py). Returns the
     keys and the lines of the reliability table (confidence bins of the found answers).
 
-    The detector's evidence model (weld_perception.confidence) was fitted on the training half
-    (even indices): the *_eval_half keys (odd indices) are the held-out figures. With cache,
-    rendered scenes are kept there
+    The detector's evidence models (weld_perception.confidence) are fitted on scenes of another
+    seed (fit_frames): the whole set is held out, and the *_train_half (even indices) and
+    *_eval_half (odd) keys split it in two for the isotonic-map check. With cache, rendered
+    scenes are kept there
     (hard_set_files.cached_render: the same bytes, keyed by the rendering code). With overlays,
     a PNG of each wrong answer (a false or wrong seam, a missed one) is written there; with
     rows_file, one JSON row per image (index, kind, size, found, right, confidence, detector,
@@ -286,23 +287,38 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
     return out, lines
 
 
-def fit_boundary(n_seams: int, n_negatives: int, cache: str, evidence, net_evidence,
-                 l2: float = BOUNDARY_L2):
-    """Fit the boundary search's evidence model on the hard set's training half (even
-    indices) only: on each image where the gap, line and net searches (the latter with
-    net_evidence) give no seam (where the detector runs the boundary search), every boundary
-    candidate with its evidence, right or not; logistic fit of right on
-    confidence.BOUNDARY_MODEL_FEATURES."""
+def fit_frames(cache: str, desc: str, skipped: list):
+    """The scenes every evidence model is fitted on: photo-like scenes of seed FIT_SEED
+    (weld_sim.hard_scenes, FIT_SEAMS seams and FIT_NEGATIVES negatives; not the hard set the
+    bench scores, nor the network's training scenes), rendered or from cache, with a progress
+    bar. A scene no camera placement shows is skipped and appended to skipped."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
+    for spec in tqdm(hs.hard_set(FIT_SEAMS, FIT_NEGATIVES, seed=FIT_SEED), desc=desc,
+                     unit='image'):
+        try:
+            yield hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
+        except SceneError:
+            skipped.append(spec.name)
+
+
+def fit_what(skipped: list) -> str:
+    """What fitted_on says about the fitting scenes."""
+    return (f'photo-like scenes of seed {FIT_SEED} ({FIT_SEAMS} seams, {FIT_NEGATIVES} '
+            f'negatives, {len(skipped)} of them not placeable; not the hard set)')
+
+
+def fit_boundary(cache: str, evidence, net_evidence, l2: float = BOUNDARY_L2):
+    """Fit the boundary search's evidence model on the fitting scenes (fit_frames): on each
+    image where the gap, line and net searches (the latter with net_evidence) give no seam
+    (where the detector runs the boundary search), every boundary candidate with its evidence,
+    right or not; logistic fit of right on confidence.BOUNDARY_MODEL_FEATURES."""
     from weld_perception.confidence import BOUNDARY_MODEL_FEATURES, fit_evidence_model
     from weld_perception.seam_detector import DetectorConfig
     detector = SeamDetector(DetectorConfig(boundary_search=False), evidence=evidence,
                             net_evidence=net_evidence)
-    train, _ = hs.training_half(hs.hard_set(n_seams, n_negatives))
-    samples, right, images = [], [], 0
-    for spec in tqdm(train, desc='fit boundary (training half)', unit='image'):
-        frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
+    samples, right, images, skipped = [], [], 0, []
+    for frame in fit_frames(cache, f'fit boundary (seed {FIT_SEED})', skipped):
         work, factor = work_image(frame.image, detector.config.work_max_side)
         if detector._search(work).found:
             continue
@@ -312,50 +328,38 @@ def fit_boundary(n_seams: int, n_negatives: int, cache: str, evidence, net_evide
         for result, ev in detector.boundary_candidates(work):
             samples.append(ev)
             right.append(detection_correct(rescaled(result, factor), truth, size))
-    what = (f'hard set seed {HARD_SEED}, training half (even indices) of '
-            f'{n_seams + n_negatives} images: {len(right)} boundary candidates on the '
-            f'{images} images the boundary search runs on, {sum(right)} right (l2 {l2})')
+    what = (f'{fit_what(skipped)}: {len(right)} boundary candidates on the {images} images '
+            f'the boundary search runs on, {sum(right)} right (l2 {l2})')
     return fit_evidence_model(samples, right, what, l2=l2, features=BOUNDARY_MODEL_FEATURES)
 
 
-def refit_boundary(n_seams: int, n_negatives: int, cache: str, path: pathlib.Path,
-                   l2: float = BOUNDARY_L2):
+def refit_boundary(cache: str, path: pathlib.Path, l2: float = BOUNDARY_L2):
     """Refit only the boundary model; the other models and the map in path are kept."""
     from weld_perception.confidence import (NET_KEY, load_confidence_map, load_evidence_model,
                                             save_confidence_map)
     evidence = load_evidence_model(path)
     net = load_evidence_model(path, key=NET_KEY)
-    boundary = fit_boundary(n_seams, n_negatives, cache, evidence, net, l2)
+    boundary = fit_boundary(cache, evidence, net, l2)
     save_confidence_map(load_confidence_map(path), path, comment=MAP_COMMENT,
                         evidence=evidence, boundary=boundary, net=net)
     return evidence, boundary, net
 
 
-def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEAMS,
-            n_negatives: int = NET_FIT_NEGATIVES, seed: int = NET_FIT_SEED):
-    """Fit the net search's evidence model on scenes of a seed of their own (NET_FIT_SEED, not
-    the hard set's, nor the network's training seed): on each image where the gap and line
-    searches give no seam the evidence model accepts or one the network marks no ridge along
-    (where the detector runs the net search), each of its contending lines, and on each where
-    they do and the network prefers another line (net_search.check), that line
-    (SeamDetector.net_candidates); each with its evidence, right or not; logistic fit of right
-    on confidence.NET_MODEL_FEATURES. Both halves of the hard set stay held out."""
-    from weld_sim import hard_scenes as hs
-    from weld_sim import hard_set_files as hf
+def fit_net(cache: str, evidence, l2: float = NET_L2):
+    """Fit the net search's evidence model on the fitting scenes (fit_frames): on each image
+    where the gap and line searches give no seam the evidence model accepts or one the network
+    marks no ridge along (where the detector runs the net search), each of its contending
+    lines, and on each where they do and the network prefers another line (net_search.check),
+    that line (SeamDetector.net_candidates); each with its evidence, right or not; logistic fit
+    of right on confidence.NET_MODEL_FEATURES."""
     from weld_perception.confidence import NET_MODEL_FEATURES, fit_evidence_model
     from weld_perception.seam_detector import DetectorConfig
     from weld_perception.seam_net import load_seam_net
     detector = SeamDetector(DetectorConfig(net_search=False, boundary_search=False),
                             evidence=evidence)
     net = load_seam_net()
-    samples, right, images, unplaced = [], [], 0, 0
-    for spec in tqdm(hs.hard_set(n_seams, n_negatives, seed=seed),
-                     desc=f'fit net (seed {seed})', unit='image'):
-        try:
-            frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
-        except SceneError:
-            unplaced += 1                   # no camera placement shows its seam: no scene
-            continue
+    samples, right, images, skipped = [], [], 0, []
+    for frame in fit_frames(cache, f'fit net (seed {FIT_SEED})', skipped):
         work, factor = work_image(frame.image, detector.config.work_max_side)
         found = detector.net_candidates(work, net)
         if found is None:
@@ -366,11 +370,9 @@ def fit_net(cache: str, evidence, l2: float = NET_L2, n_seams: int = NET_FIT_SEA
         for result, ev in found:
             samples.append(ev)
             right.append(detection_correct(rescaled(result, factor), truth, size))
-    what = (f'photo-like scenes of seed {seed} ({n_seams} seams, {n_negatives} negatives, '
-            f'{unplaced} of them not placeable; not the hard set): the net search\'s '
-            f'contending lines and the lines it prefers to the other searches\' on the '
-            f'{images} images where it gives one or the other, '
-            f'{len(right)} lines, {sum(right)} right (l2 {l2}); network trained on '
+    what = (f'{fit_what(skipped)}: the net search\'s contending lines and the lines it '
+            f'prefers to the other searches\' on the {images} images where it gives one or the '
+            f'other, {len(right)} lines, {sum(right)} right (l2 {l2}); network trained on '
             f'{net.info["data"]["scenes"]} scenes of seed {net.info["data"]["scene_seed"]} '
             f'(data sha256 {net.info["data"]["sha256"][:12]})')
     return fit_evidence_model(samples, right, what, l2=l2, features=NET_MODEL_FEATURES)
@@ -388,23 +390,20 @@ def refit_net(cache: str, path: pathlib.Path):
     return evidence, boundary, net
 
 
-def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Path,
-                   l2: float = 1.0):
-    """Fit the evidence model (weld_perception.confidence) on the hard set's training half
-    (even indices) only: the detector without it on each image, seam_evidence of each found
-    answer, logistic fit of right on it; then the isotonic map of the fitted P(right) on the
-    same half. Both written to path; the model returned."""
-    from weld_sim import hard_scenes as hs
-    from weld_sim import hard_set_files as hf
+def fit_confidence(cache: str, path: pathlib.Path, l2: float = 1.0):
+    """Fit every evidence model (weld_perception.confidence) on the fitting scenes (fit_frames),
+    so that the whole hard set stays held out: the detector without the models on each image,
+    seam_evidence of each found answer, logistic fit of right on it, and the isotonic map of
+    its P(right) on the same answers; then the net search's model (fit_net) and the boundary
+    search's (fit_boundary), each given the ones before. All written to path; the models
+    returned."""
     from weld_perception.confidence import (fit_evidence_model, fit_isotonic,
                                             save_confidence_map, seam_evidence)
     from weld_perception.seam_detector import DetectorConfig
-    # the main model is fitted on the gap and line searches' answers as before
+    # the main model is fitted on the gap and line searches' answers
     raw_detector = SeamDetector(DetectorConfig(evidence_model=False, boundary_search=False))
-    train, _ = hs.training_half(hs.hard_set(n_seams, n_negatives))
-    evidence, right = [], []
-    for spec in tqdm(train, desc='fit (training half)', unit='image'):
-        frame = hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
+    evidence, right, skipped = [], [], []
+    for frame in fit_frames(cache, f'fit (seed {FIT_SEED})', skipped):
         work, factor = work_image(frame.image, raw_detector.config.work_max_side)
         found = raw_detector._detect_native(work)
         if not found.found:
@@ -413,22 +412,22 @@ def fit_confidence(n_seams: int, n_negatives: int, cache: str, path: pathlib.Pat
         truth = frame.line_px if frame.has_seam else None
         evidence.append(seam_evidence(work, found))
         right.append(detection_correct(rescaled(found, factor), truth, size))
-    what = (f'hard set seed {HARD_SEED}, training half (even indices) of '
-            f'{n_seams + n_negatives} images: {len(right)} found answers, {sum(right)} right')
+    what = f'{fit_what(skipped)}: {len(right)} found answers, {sum(right)} right (l2 {l2})'
     model = fit_evidence_model(evidence, right, what, l2=l2)
     p = [model.probability(e) for e in evidence]
     cmap = fit_isotonic(p, right, what + ' (isotonic map of the evidence model\'s P)')
     net = fit_net(cache, model)
-    boundary = fit_boundary(n_seams, n_negatives, cache, model, net)
+    boundary = fit_boundary(cache, model, net)
     save_confidence_map(cmap, path, comment=MAP_COMMENT, evidence=model, boundary=boundary,
                         net=net)
     return model, boundary, net
 
 
 def confidence_map_scores(found: list[dict], n_images: int) -> dict:
-    """Precision at 0.5 of the detector's confidence on each half (the evidence model was fitted
-    on the training half, even indices: the eval half, odd indices, is the honest figure); an
-    isotonic map of that confidence fitted on the training half, scored on the other."""
+    """Precision at 0.5 of the detector's confidence on each half of the hard set (even
+    indices "train", odd "eval"; the evidence models saw neither: fit_frames), and whether a
+    map of the confidence fitted on hard-set answers would help: an isotonic map fitted on the
+    even half, scored on the odd one."""
     from weld_perception.confidence import ConfidenceMapError, fit_isotonic
     train = [r for r in found if r['index'] % 2 == 0]
     test = [r for r in found if r['index'] % 2 == 1]
@@ -440,8 +439,8 @@ def confidence_map_scores(found: list[dict], n_images: int) -> dict:
         halves[f'confidence_found_at_0_5_{name}_half'] = int(np.sum(c >= 0.5))
     try:
         cmap = fit_isotonic([r['confidence'] for r in train], [r['ok'] for r in train],
-                            f'hard set seed {HARD_SEED}, training half (even indices) of '
-                            f'{n_images} images: {len(train)} found answers')
+                            f'hard set seed {HARD_SEED}, even indices of {n_images} '
+                            f'images: {len(train)} found answers')
     except ConfidenceMapError as exc:
         return {'confidence_map': f'not fitted: {exc}', **halves}
     raw = np.array([r['confidence'] for r in test])
@@ -482,28 +481,23 @@ def main() -> None:
                         help="JSON file for one row per hard-set image (kind, found, right, "
                              "confidence, detector, reason, ms; '' writes none)")
     parser.add_argument('--fit-confidence', action='store_true',
-                        help='fit the evidence model and the confidence map on the hard set\'s '
-                             'training half (even indices) and write them to '
+                        help='fit every evidence model and the confidence map on the fitting '
+                             f'scenes (seed {FIT_SEED}, not the hard set) and write them to '
                              'weld_perception/config/confidence_map.yaml, then score with it')
     parser.add_argument('--fit-boundary', action='store_true',
-                        help='fit only the boundary search\'s evidence model (training half), '
+                        help='fit only the boundary search\'s evidence model (same scenes), '
                              'keep the rest of confidence_map.yaml, then score with it')
     parser.add_argument('--fit-net', action='store_true',
-                        help='fit only the net search\'s evidence model (on scenes of seed '
-                             f'{NET_FIT_SEED}, not the hard set), keep the rest of '
-                             'confidence_map.yaml, then score with it (after training the '
-                             'network: training/README.md)')
+                        help='fit only the net search\'s evidence model (same scenes), keep '
+                             'the rest of confidence_map.yaml, then score with it (after '
+                             'training the network: training/README.md)')
     args = parser.parse_args()
     cv2.setNumThreads(1)
     camera = load_camera_model()
-    if args.fit_confidence or args.fit_boundary:
-        fit = fit_confidence if args.fit_confidence else refit_boundary
-        evidence, boundary, net = fit(args.hard_seams, args.hard_negatives, args.hard_cache,
-                                      CONFIDENCE_MAP)
-        detector = SeamDetector(evidence=evidence, boundary_evidence=boundary,
-                                net_evidence=net)
-    elif args.fit_net:
-        evidence, boundary, net = refit_net(args.hard_cache, CONFIDENCE_MAP)
+    fit = fit_confidence if args.fit_confidence else refit_boundary if args.fit_boundary \
+        else refit_net if args.fit_net else None
+    if fit is not None:
+        evidence, boundary, net = fit(args.hard_cache, CONFIDENCE_MAP)
         detector = SeamDetector(evidence=evidence, boundary_evidence=boundary,
                                 net_evidence=net)
     else:

@@ -1,18 +1,37 @@
 # written by tools/env.sh python bench/perception.py --fit-confidence (or --fit-boundary: the boundary model only); refit after a detector change
 raw:
-- 0.084833
-- 0.310108
-- 0.521528
-- 0.694714
-- 0.861148
+- 0.005591
+- 0.068485
+- 0.13916
+- 0.172427
+- 0.294207
+- 0.410248
+- 0.490502
+- 0.54507
+- 0.616279
+- 0.722533
+- 0.808215
+- 0.874837
+- 0.927362
+- 0.958631
 probability:
 - 0.0
+- 0.025
+- 0.1
 - 0.2
+- 0.293333
+- 0.4
+- 0.485714
 - 0.6
+- 0.633333
+- 0.745455
 - 0.8
-- 0.909091
-fitted_on: 'hard set seed 12, training half (even indices) of 240 images: 62 found
-  answers, 34 right (isotonic map of the evidence model''s P)'
+- 0.9
+- 0.933333
+- 1.0
+fitted_on: 'photo-like scenes of seed 1013 (800 seams, 160 negatives, 1 of them not
+  placeable; not the hard set): 508 found answers, 242 right (l2 1.0) (isotonic map
+  of the evidence model''s P)'
 evidence:
   features:
   - d_near
@@ -27,44 +46,44 @@ evidence:
   - blob_asym
   - width
   mean:
-  - 0.124276
-  - 0.150368
-  - 0.371838
-  - 0.010856
-  - 1.193548
-  - 0.576681
-  - 0.672931
-  - 0.548387
-  - 0.027494
-  - 0.393519
-  - -4.832644
+  - 0.146512
+  - 0.173773
+  - 0.491578
+  - 0.026386
+  - 1.253937
+  - 0.543953
+  - 0.69427
+  - 0.543307
+  - 0.031643
+  - 0.455542
+  - -4.793709
   scale:
-  - 0.12882
-  - 0.13706
-  - 0.391845
-  - 0.050835
-  - 0.83933
-  - 0.256723
-  - 0.278024
-  - 0.497653
-  - 0.021937
-  - 0.343066
-  - 0.604876
+  - 0.140882
+  - 0.15563
+  - 0.598078
+  - 0.127975
+  - 0.811145
+  - 0.287432
+  - 0.292325
+  - 0.498121
+  - 0.028032
+  - 0.439058
+  - 0.598983
   weights:
-  - -0.833386
-  - -0.205099
-  - -0.121922
-  - -0.777868
-  - 0.341923
-  - 0.219574
-  - 0.459717
-  - -0.593111
-  - -0.831275
-  - -0.140174
-  - -0.638517
-  bias: 0.195234
-  fitted_on: 'hard set seed 12, training half (even indices) of 240 images: 62 found
-    answers, 34 right'
+  - -0.562331
+  - -0.41917
+  - -0.411243
+  - -1.858676
+  - -0.145808
+  - -0.109294
+  - 0.719726
+  - 0.016894
+  - -0.822089
+  - -0.297229
+  - -0.714888
+  bias: -0.552649
+  fitted_on: 'photo-like scenes of seed 1013 (800 seams, 160 negatives, 1 of them
+    not placeable; not the hard set): 508 found answers, 242 right (l2 1.0)'
 boundary_evidence:
   features:
   - raw
@@ -78,41 +97,42 @@ boundary_evidence:
   - d_far
   - b_step
   mean:
-  - 0.37322
-  - 0.329527
-  - 0.80551
-  - 0.550239
-  - 0.531619
-  - 0.060242
-  - 0.747964
-  - 0.371236
-  - 0.383963
-  - 0.41766
+  - 0.416284
+  - 0.29609
+  - 0.824679
+  - 0.445367
+  - 0.485579
+  - 0.051029
+  - 0.671386
+  - 0.362864
+  - 0.414606
+  - 0.4068
   scale:
-  - 0.382899
-  - 0.172979
-  - 0.138373
-  - 0.625313
-  - 0.219632
-  - 0.047933
-  - 0.605223
-  - 0.303104
-  - 0.306774
-  - 0.274745
+  - 0.358879
+  - 0.163772
+  - 0.132779
+  - 0.585193
+  - 0.227626
+  - 0.042832
+  - 0.537209
+  - 0.2833
+  - 0.351385
+  - 0.285404
   weights:
-  - 0.174072
-  - -0.543658
-  - -0.149854
-  - 0.372435
-  - 0.437585
-  - -0.359465
-  - -0.294338
-  - -0.161722
-  - 0.302822
-  - 0.11701
-  bias: -2.852311
-  fitted_on: 'hard set seed 12, training half (even indices) of 240 images: 209 boundary
-    candidates on the 67 images the boundary search runs on, 21 right (l2 3.0)'
+  - -0.103801
+  - -1.070873
+  - -0.178304
+  - 0.246063
+  - 0.565454
+  - -0.6787
+  - -0.012617
+  - -0.298753
+  - 0.115828
+  - 0.346656
+  bias: -3.491311
+  fitted_on: 'photo-like scenes of seed 1013 (800 seams, 160 negatives, 1 of them
+    not placeable; not the hard set): 1446 boundary candidates on the 443 images the
+    boundary search runs on, 89 right (l2 3.0)'
 net_evidence:
   features:
   - n_mean_p
@@ -128,47 +148,47 @@ net_evidence:
   - d_near
   - d_far
   mean:
-  - 0.729587
-  - 0.94769
-  - 0.557528
-  - 0.429152
-  - 0.770225
-  - 0.88287
-  - 0.016077
-  - 1.225476
-  - 0.030186
-  - 0.554917
-  - 0.37216
-  - 0.387216
+  - 0.72445
+  - 0.943799
+  - 0.540026
+  - 0.438133
+  - 0.780465
+  - 0.868785
+  - 0.015512
+  - 1.25
+  - 0.030878
+  - 0.57028
+  - 0.371629
+  - 0.391377
   scale:
-  - 0.091791
-  - 0.087315
-  - 0.264578
-  - 0.294278
-  - 0.458573
-  - 0.321575
-  - 0.095398
-  - 0.766499
-  - 0.022867
-  - 0.451481
-  - 0.310878
-  - 0.329367
+  - 0.093539
+  - 0.095044
+  - 0.267673
+  - 0.303498
+  - 0.460592
+  - 0.337636
+  - 0.092975
+  - 0.755962
+  - 0.023563
+  - 0.470176
+  - 0.313837
+  - 0.335646
   weights:
-  - 1.47307
-  - -0.624064
-  - 0.460345
-  - -0.140823
-  - -0.501666
-  - 0.356191
-  - -1.842518
-  - 0.41265
-  - -0.137353
-  - -0.593741
-  - 0.051218
-  - -0.026919
-  bias: -1.036808
+  - 1.555759
+  - -0.679483
+  - 0.477575
+  - -0.129845
+  - -0.482767
+  - 0.361794
+  - -1.81041
+  - 0.501387
+  - -0.087767
+  - -0.698972
+  - 0.201445
+  - -0.147626
+  bias: -1.091063
   fitted_on: 'photo-like scenes of seed 1013 (800 seams, 160 negatives, 1 of them
     not placeable; not the hard set): the net search''s contending lines and the lines
-    it prefers to the other searches'' on the 652 images where it gives one or the
-    other, 683 lines, 256 right (l2 1.0); network trained on 1710 scenes of seed 1012
+    it prefers to the other searches'' on the 636 images where it gives one or the
+    other, 724 lines, 267 right (l2 1.0); network trained on 1710 scenes of seed 1012
     (data sha256 0521af097e81)'

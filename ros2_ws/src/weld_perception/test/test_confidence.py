@@ -61,7 +61,7 @@ def test_bad_maps_are_refused_with_the_values(tmp_path):
 
 def test_the_committed_map_loads_and_is_a_probability():
     cmap = load_confidence_map()
-    assert 'training half' in cmap.fitted_on
+    assert 'not the hard set' in cmap.fitted_on           # the whole hard set is held out
     grid = np.linspace(0, 1, 11)
     p = cmap.apply(grid)
     assert np.all(np.diff(p) >= 0) and p.min() >= 0 and p.max() <= 1
@@ -111,6 +111,6 @@ def test_seam_evidence_of_a_line_between_two_plates_and_beside_a_table():
 
 def test_the_committed_evidence_model_loads_and_the_detector_applies_it():
     model = load_evidence_model()
-    assert model is not None and 'training half' in model.fitted_on
+    assert model is not None and 'not the hard set' in model.fitted_on
     assert SeamDetector().evidence == model
     assert SeamDetector(DetectorConfig(evidence_model=False)).evidence is None

@@ -25,8 +25,8 @@ of the log grey level or of the local texture, the same sign all along:
    step. It is told apart by the caller (``SeamDetector``), from the evidence of the table
    beside it (``confidence.seam_evidence``: dark holes of a perforated table on one side, the
    likeness of the two sides, where the ends lie) together with this module's own measures
-   (``boundary_features``), by a logistic model fitted on the hard set's training half; a
-   boundary below its ``min_boundary_evidence`` is not reported.
+   (``boundary_features``), by a logistic model fitted on scenes of seed 1013 (not the hard
+   set); a boundary below its ``min_boundary_evidence`` is not reported.
 
 Pixel coordinates: ``u`` right, ``v`` down, origin at the centre of the top-left pixel [px].
 """

@@ -1,8 +1,10 @@
 """Confidence that means something: the probability that a found seam is right (pure: OpenCV and
 numpy, no rclpy).
 
-Two pieces, both fitted on the seeded training half of the hard set (even indices) and checked
-on the other half, both kept in config/confidence_map.yaml:
+Two pieces, both fitted on photo-like scenes of a seed of their own (weld_sim.hard_scenes at
+seed 1013: bench/perception.FIT_SEED, neither the hard set the bench scores nor the network's
+training scenes), so that the whole hard set is held out; both kept in
+config/confidence_map.yaml:
 
 - ``EvidenceModel`` (what the detector applies): a logistic model of "right" on evidence that
   the detector's own score does not see, measured along the found line by ``seam_evidence``
@@ -18,9 +20,8 @@ on the other half, both kept in config/confidence_map.yaml:
 A detector's confidence is evidence, not a probability: on the hard set a raw 0.9 can be right
 half the time. ``ConfidenceMap`` is an isotonic (pool-adjacent-violators) fit of "right" (the
 line criterion of seam_metrics) against the raw confidence of the found answers, piecewise
-linear between the pooled blocks, fitted on the seeded training half of the hard set
-(weld_sim.hard_scenes.training_half: even indices) and checked on the other half. The knots
-live in config/confidence_map.yaml, written by
+linear between the pooled blocks, fitted on the same scenes. The knots live in
+config/confidence_map.yaml, written by
 
   tools/env.sh python bench/perception.py --fit-confidence     # refit after a detector change
 
@@ -177,9 +178,9 @@ EVIDENCE_FEATURES = ('d_near', 'd_far', 'tex_ratio', 'outside', 'ends_inside', '
 BOUNDARY_FEATURES = ('b_step', 'b_tex_step', 'b_sharp', 'b_frac', 'b_rms', 'b_texture',
                      'b_parallel', 'b_dip', 'b_dip_rel')
 # what the boundary model weighs: the evidence beside the line and the boundary's own (the
-# subset that, fitted on the training half at l2 3, gave the most right answers there at
+# subset that, fitted on the hard set's even half at l2 3, gave the most right answers there at
 # min_boundary_evidence 0.5 with no false seam; the crease, texture step and sharpness did not
-# tell joints from plate edges on that half)
+# tell joints from plate edges on that half; it is now fitted on the scenes of seed 1013)
 BOUNDARY_MODEL_FEATURES = ('raw', 'b_rms', 'b_frac', 'b_parallel', 'length', 'blob_max',
                            'blob_asym', 'd_near', 'd_far', 'b_step')
 # a ridge of the seam network's map (net_search.net_features), and what the net model weighs

@@ -85,8 +85,8 @@ class DetectorConfig:
     line_min_confirm: float = 0.6     # [1] profiles along the joint that must confirm it
     line_min_flank_ratio: float = 0.25  # [1] a profile's gentler flank at least this steep
     line_min_flank_median: float = 0.45  # [1] the same, median along the joint
-    # what a found seam must show to be reported (confidence.EvidenceModel, fitted on the hard
-    # set's training half): its P(right) becomes the confidence
+    # what a found seam must show to be reported (confidence.EvidenceModel, fitted on scenes
+    # of seed 1013, not the hard set): its P(right) becomes the confidence
     evidence_model: bool = True       # apply the model of config/confidence_map.yaml at all
     min_evidence: float = 0.2         # [0..1] a seam with a lower P(right) is not reported
     # the boundary search (boundary_search: touching plates, fillet corners), when neither the
