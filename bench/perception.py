@@ -74,29 +74,36 @@ def timed(fn, repeat: int):
 def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
     """The detector on every frame of the recorded bags (JPEG q85 frames), against their
     /ground_truth/seam: as the node runs it (seam_stream: search, tracking, temporal filter)
-    and frame by frame (cold)."""
+    and frame by frame (cold). Each frame is decoded just before the stream's step, as the
+    node does with each message: bag_fps is the median stream step, bag_decode_ms_median the
+    decoding (one OpenCV thread)."""
     from weld_perception.image_conversion import compressed_to_array, image_to_array
     from weld_bags import BagReader
     out = dict(bag_frames=0, bag_positive_frames=0, bag_found_stream=0, bag_found_cold=0,
                bag_false_seams_stream=0, bag_false_seams_cold=0)
-    rms, mx, ends, ends_cold, mx_cold = [], [], [], [], []
+    rms, mx, ends, ends_cold, mx_cold, step_ms, decode_ms = [], [], [], [], [], [], []
     for path in tqdm(sorted(bag_dir.glob('*.mcap')), desc='bags', unit='bag'):
-        images, truth = {}, {}
+        frames, truth = {}, {}
         for m, msg in BagReader(path).read_messages():
             stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
             if m.topic == '/camera/image_raw/compressed':
-                images[stamp] = compressed_to_array(msg)
+                frames[stamp] = (compressed_to_array, msg)
             elif m.topic == '/camera/image_raw':
-                images[stamp] = image_to_array(msg)
+                frames[stamp] = (image_to_array, msg)
             elif m.topic == '/ground_truth/seam':
                 truth[stamp] = msg
         player = SeamStream(detector)           # the node's policy over the bag's frames
-        for stamp in sorted(images):
+        for stamp in sorted(frames):
             gt = truth.get(stamp)
             if gt is None:
                 continue
-            image = images[stamp]
+            convert, msg = frames[stamp]
+            t0 = time.perf_counter()
+            image = convert(msg)
+            t1 = time.perf_counter()
             stream = player.feed(image, stamp[0] + stamp[1] * 1e-9, camera).result
+            decode_ms.append((t1 - t0) * 1e3)
+            step_ms.append((time.perf_counter() - t1) * 1e3)
             cold = detector.detect(image)
             out['bag_frames'] += 1
             if not gt.found:
@@ -118,6 +125,9 @@ def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
                 ends_cold.append(err.end_m * 1e3)
     pos = max(out['bag_positive_frames'], 1)
     out.update(
+        bag_fps=round(1e3 / statistics.median(step_ms), 1) if step_ms else None,
+        bag_stream_ms_median=round(statistics.median(step_ms), 3) if step_ms else None,
+        bag_decode_ms_median=round(statistics.median(decode_ms), 3) if decode_ms else None,
         bag_detection_rate=round(out.pop('bag_found_stream') / pos, 4),
         bag_detection_rate_cold=round(out.pop('bag_found_cold') / pos, 4),
         bag_rms_mm=round(float(np.sqrt(np.mean(np.square(rms)))), 4) if rms else None,
