@@ -10,7 +10,8 @@ one OpenCV thread: one core), and scored against the exact ground truth on the p
 base_link (seam_metrics: centreline error across the joint, end-point error). Then every frame
 of the recorded bags in bags/ (JPEG) is scored the same way (bag_* keys), and both detectors
 are scored on the labelled real photographs in ../shared/real_seams beside the repository when
-it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise), and on the seeded
+it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise; real_changed_* for
+the same photos changed as another camera, lens or lamp would change them), and on the seeded
 hard set of weld_sim.hard_scenes (hard_* and paper_hard_* keys, a reliability table of the
 confidence; --hard-seams 0 --hard-negatives 0 skips it). Photos and the hard set are scored by
 seam_metrics.line_match, the rule of ../shared/real_seams/score.py (hard_net_found and
@@ -181,6 +182,93 @@ def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
             out['real_weldable_rate'] = round(sum(confident) / positives, 4) \
                 if positives else None
     return out
+
+
+def _resized(image: np.ndarray, line, f: float):
+    out = cv2.resize(image, None, fx=f, fy=f,
+                     interpolation=cv2.INTER_AREA if f < 1 else cv2.INTER_CUBIC)
+    return out, None if line is None else [(v + 0.5) * f - 0.5 for v in line]
+
+
+def _turned(image: np.ndarray, line):
+    h = image.shape[0]
+    out = cv2.rotate(image, cv2.ROTATE_90_CLOCKWISE)
+    return out, None if line is None else [h - 1 - line[1], line[0], h - 1 - line[3], line[2]]
+
+
+def _graded(image: np.ndarray, gain, offset: float = 0.0) -> np.ndarray:
+    return np.clip(image.astype(np.float32) * gain + offset, 0, 255).astype(np.uint8)
+
+
+def _ramp(image: np.ndarray) -> np.ndarray:
+    r = np.linspace(0.3, 1.3, image.shape[1], dtype=np.float32)[None, :, None]
+    return _graded(image, r)
+
+
+def _jpeg(image: np.ndarray, quality: int) -> np.ndarray:
+    _, data = cv2.imencode('.jpg', image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    return cv2.imdecode(data, cv2.IMREAD_COLOR)
+
+
+def _noisy(image: np.ndarray, sigma: float) -> np.ndarray:
+    noise = np.random.default_rng(0).normal(0.0, sigma, image.shape)
+    return _graded(image + noise.astype(np.float32), 1.0)
+
+
+# what another camera, lens or lamp does to the same photo: (image bgr8, label line or None)
+# -> (image, label line in its pixels)
+PHOTO_CHANGES = {
+    'mono': lambda im, ln: (cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), ln),
+    'x0.625': lambda im, ln: _resized(im, ln, 0.625),
+    '3840 wide': lambda im, ln: _resized(im, ln, 3840.0 / im.shape[1]),
+    'jpeg q20': lambda im, ln: (_jpeg(im, 20), ln),
+    'turned 90 deg': _turned,
+    'dim x0.35': lambda im, ln: (_graded(im, 0.35), ln),
+    'bright x1.8 + 20': lambda im, ln: (_graded(im, 1.8, 20.0), ln),
+    'light ramp 0.3-1.3': lambda im, ln: (_ramp(im), ln),
+    'noise sigma 8': lambda im, ln: (_noisy(im, 8.0), ln),
+}
+
+
+def real_change_scores(real_dir: pathlib.Path, detector, paper) -> tuple[dict, list[str]]:
+    """Both detectors on the real photographs changed as another camera, lens or lamp would
+    change them (PHOTO_CHANGES, labels mapped too), scored as real_scores does: the share of
+    positives right and (ours) right at confidence >= 0.5, false seams on the negatives, over
+    every change; and a line per change."""
+    labels_file = real_dir / 'labels.json'
+    if not labels_file.is_file():
+        return {}, []
+    labels = json.loads(labels_file.read_text())['images']
+    photos = [(cv2.imread(str(real_dir / lab['file']), cv2.IMREAD_COLOR),
+               lab['line_px'] if lab['seam_present'] else None) for lab in labels]
+    positives = sum(line is not None for _, line in photos)
+    total = {'real': [0, 0, 0], 'paper_real': [0, 0, 0]}   # right, weldable, false seams
+    lines = ['real photos changed (right / right at >= 0.5 of the positives, false seams; '
+             'paper pipeline right, false seams):']
+    for name, change in tqdm(PHOTO_CHANGES.items(), desc='real photos changed', unit='change'):
+        counts = {'real': [0, 0, 0], 'paper_real': [0, 0, 0]}
+        for image, line in photos:
+            changed, truth = change(image, line)
+            size = (changed.shape[1], changed.shape[0])
+            for key, det in (('real', detector), ('paper_real', paper)):
+                result = det.detect(changed)
+                if truth is None:
+                    counts[key][2] += int(result.found)
+                elif detection_correct(result, np.asarray(truth), size):
+                    counts[key][0] += 1
+                    counts[key][1] += int(result.confidence >= 0.5)
+        for key in total:
+            total[key] = [a + b for a, b in zip(total[key], counts[key])]
+        r, p = counts['real'], counts['paper_real']
+        lines.append(f'  {name:20s} {r[0]:2d} / {r[1]:2d} of {positives}, {r[2]} false; '
+                     f'paper {p[0]:2d}, {p[2]} false')
+    n = max(1, positives * len(PHOTO_CHANGES))
+    out = {'real_changed_detection_rate': round(total['real'][0] / n, 4),
+           'real_changed_weldable_rate': round(total['real'][1] / n, 4),
+           'real_changed_false_seams': total['real'][2],
+           'paper_real_changed_detection_rate': round(total['paper_real'][0] / n, 4),
+           'paper_real_changed_false_seams': total['paper_real'][2]}
+    return out, lines
 
 
 def write_overlay(folder: pathlib.Path, name: str, image: np.ndarray, truth, result) -> None:
@@ -475,6 +563,10 @@ def main() -> None:
                                               / '..' / 'shared' / 'real_seams'),
                         help='folder of the labelled real photographs (labels.json); '
                              "'real_set': 'absent' in the JSON when it is not there")
+    parser.add_argument('--real-changes', type=int, default=1,
+                        help='also score the real photos changed as another camera, lens or '
+                             'lamp would (mono, scaled, 4K, JPEG q20, turned, dim, bright, '
+                             'a light ramp, noise; real_changed_* keys; 0 skips it)')
     parser.add_argument('--hard-seams', type=int, default=200,
                         help='scenes with a seam from the seeded hard set (0 with '
                              '--hard-negatives 0 skips it)')
@@ -560,7 +652,9 @@ def main() -> None:
     hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
         hard_scores(detector, paper, args.hard_seams, args.hard_negatives, args.hard_cache,
                     args.hard_overlays, args.hard_rows)
-    for line in hard_lines:
+    changed, changed_lines = real_change_scores(pathlib.Path(args.real), detector, paper) \
+        if args.real and args.real_changes else ({}, [])
+    for line in hard_lines + changed_lines:
         print(line)
     positives = [r for r in rows if r['has_seam']]
     negatives = [r for r in rows if not r['has_seam']]
@@ -616,6 +710,7 @@ def main() -> None:
         **(bag_scores(pathlib.Path(args.bags), camera, detector)
            if args.bags and pathlib.Path(args.bags).is_dir() else {}),
         **real_scores(pathlib.Path(args.real), detector, paper),
+        **changed,
         **hard,
         'threads': 1,
         'note': 'shared 2-core machine with other jobs running: timings are noisy',
