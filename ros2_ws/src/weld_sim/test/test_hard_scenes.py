@@ -36,9 +36,6 @@ def test_the_set_has_every_kind_size_and_enough_images(specs):
     assert (640, 480) in sizes and max(sizes)[0] >= 3840
     assert [s.index for s in specs] == list(range(len(specs)))
     assert len({s.name for s in specs}) == len(specs)
-    train, test = hs.training_half(specs)
-    assert len(train) + len(test) == len(specs) and not {s.index for s in train} & {
-        s.index for s in test}
 
 
 def test_the_set_list_itself_is_seeded(specs):

@@ -136,11 +136,6 @@ def hard_set(n_seams: int = N_SEAMS, n_negatives: int = N_NEGATIVES,
     return specs
 
 
-def training_half(specs: list[HardSpec]) -> tuple[list[HardSpec], list[HardSpec]]:
-    """The seeded split for anything fitted on the set: (even indices, odd indices)."""
-    return [s for s in specs if s.index % 2 == 0], [s for s in specs if s.index % 2 == 1]
-
-
 def _place_camera(rng, spec: HardSpec, scene: _Scene,
                   size: tuple[int, int]) -> tuple[CameraModel, float]:
     """A camera (at the render size) that sees the seam long and straight enough; later
