@@ -140,21 +140,30 @@ def bag_scores(bag_dir: pathlib.Path, camera, detector) -> dict:
     return out
 
 
+def real_photos(real_dir: pathlib.Path) -> list[tuple[dict, np.ndarray]] | None:
+    """(label, bgr8 image) of each labelled real photograph in real_dir (labels.json), None
+    when the folder has no labels."""
+    labels_file = real_dir / 'labels.json'
+    if not labels_file.is_file():
+        return None
+    return [(lab, cv2.imread(str(real_dir / lab['file']), cv2.IMREAD_COLOR))
+            for lab in json.loads(labels_file.read_text())['images']]
+
+
 def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
     """Both detectors on the labelled real photographs (../shared/real_seams, not in the repo):
     a positive is detected when both labelled points are within 5 px (at a 1280 px long side)
     of the detected line and the direction within 5 deg; a false seam is one found on a
     negative. Median error over the positives found; the confident answers' precision, and
     the share of positives found right at confidence >= 0.5 (what the stack would weld)."""
-    labels_file = real_dir / 'labels.json'
-    if not labels_file.is_file():
+    photos = real_photos(real_dir)
+    if photos is None:
         return {'real_set': 'absent'}
-    labels = json.loads(labels_file.read_text())['images']
+    labels = [lab for lab, _ in photos]
     out = {'real_set': str(real_dir.resolve()), 'real_images': len(labels)}
     for key, det in (('real', detector), ('paper_real', paper)):
         ok, errors, false_seams, confident, times = 0, [], 0, [], []
-        for lab in labels:
-            image = cv2.imread(str(real_dir / lab['file']), cv2.IMREAD_COLOR)
+        for lab, image in photos:
             result, wall, _ = timed(lambda: det.detect(image), 1)
             times.append(wall)
             if not lab['seam_present']:
@@ -235,12 +244,10 @@ def real_change_scores(real_dir: pathlib.Path, detector, paper) -> tuple[dict, l
     change them (PHOTO_CHANGES, labels mapped too), scored as real_scores does: the share of
     positives right and (ours) right at confidence >= 0.5, false seams on the negatives, over
     every change; and a line per change."""
-    labels_file = real_dir / 'labels.json'
-    if not labels_file.is_file():
+    found = real_photos(real_dir)
+    if found is None:
         return {}, []
-    labels = json.loads(labels_file.read_text())['images']
-    photos = [(cv2.imread(str(real_dir / lab['file']), cv2.IMREAD_COLOR),
-               lab['line_px'] if lab['seam_present'] else None) for lab in labels]
+    photos = [(image, lab['line_px'] if lab['seam_present'] else None) for lab, image in found]
     positives = sum(line is not None for _, line in photos)
     total = {'real': [0, 0, 0], 'paper_real': [0, 0, 0]}   # right, weldable, false seams
     lines = ['real photos changed (right / right at >= 0.5 of the positives, false seams; '
