@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import pathlib
 import statistics
 import time
@@ -224,6 +225,58 @@ def _noisy(image: np.ndarray, sigma: float) -> np.ndarray:
     return _graded(image + noise.astype(np.float32), 1.0)
 
 
+def _blurred(image: np.ndarray, sigma_at_1280: float) -> np.ndarray:
+    return cv2.GaussianBlur(image, (0, 0), sigma_at_1280 * max(image.shape[:2]) / 1280.0)
+
+
+def _smeared(image: np.ndarray, length_at_1280: float) -> np.ndarray:
+    """Motion blur along the image's rows (the camera or the part moving during exposure)."""
+    n = max(3, int(length_at_1280 * max(image.shape[:2]) / 1280.0)) | 1
+    kernel = np.zeros((n, n), np.float32)
+    kernel[n // 2, :] = 1.0 / n
+    return cv2.filter2D(image, -1, kernel)
+
+
+def _cropped(image: np.ndarray, line, x0: int, y0: int, x1: int, y1: int):
+    """image[y0:y1, x0:x1] and the label line clipped to it (None for a negative; a seam
+    that leaves the crop is cut at its border)."""
+    out = image[y0:y1, x0:x1].copy()
+    if line is None:
+        return out, None
+    p = np.asarray(line, float).reshape(2, 2) - (x0, y0)
+    d = p[1] - p[0]
+    t0, t1 = 0.0, 1.0
+    for k, hi in ((0, out.shape[1] - 1.0), (1, out.shape[0] - 1.0)):
+        if abs(d[k]) > 1e-9:
+            a, b = -p[0][k] / d[k], (hi - p[0][k]) / d[k]
+            t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
+    return out, np.concatenate([p[0] + t0 * d, p[0] + min(t1, 1.0) * d]).tolist()
+
+
+def _zoomed(image: np.ndarray, line):
+    """The middle half of the photo each way (a lens of twice the focal length, or the camera
+    at half the distance): the plates fill the frame."""
+    h, w = image.shape[:2]
+    return _cropped(image, line, w // 4, h // 4, w - w // 4, h - h // 4)
+
+
+def _keystoned(image: np.ndarray, line, inset: float = 0.2):
+    """Seen from a camera tilted about the image's x axis: the top edge narrowed by inset x
+    the width at each end (a homography, the label mapped through it), then the middle
+    columns every row of which holds the photo."""
+    h, w = image.shape[:2]
+    d = inset * w
+    src = np.float32([[0, 0], [w, 0], [w, h], [0, h]])
+    dst = np.float32([[d, 0], [w - d, 0], [w, h], [0, h]])
+    homography = cv2.getPerspectiveTransform(src, dst)
+    out = cv2.warpPerspective(image, homography, (w, h), flags=cv2.INTER_LINEAR)
+    if line is not None:
+        pts = np.asarray(line, np.float32).reshape(1, 2, 2)
+        line = cv2.perspectiveTransform(pts, homography).ravel().tolist()
+    x0 = int(math.ceil(d))
+    return _cropped(out, line, x0, 0, w - x0, h)
+
+
 # what another camera, lens or lamp does to the same photo: (image bgr8, label line or None)
 # -> (image, label line in its pixels)
 PHOTO_CHANGES = {
@@ -236,6 +289,10 @@ PHOTO_CHANGES = {
     'bright x1.8 + 20': lambda im, ln: (_graded(im, 1.8, 20.0), ln),
     'light ramp 0.3-1.3': lambda im, ln: (_ramp(im), ln),
     'noise sigma 8': lambda im, ln: (_noisy(im, 8.0), ln),
+    'defocus sigma 4 px': lambda im, ln: (_blurred(im, 4.0), ln),
+    'motion blur 15 px': lambda im, ln: (_smeared(im, 15.0), ln),
+    'zoomed x2': _zoomed,
+    'keystone (top 0.6 wide)': _keystoned,
 }
 
 
