@@ -292,7 +292,7 @@ PHOTO_CHANGES = {
     'defocus sigma 4 px': lambda im, ln: (_blurred(im, 4.0), ln),
     'motion blur 15 px': lambda im, ln: (_smeared(im, 15.0), ln),
     'zoomed x2': _zoomed,
-    'keystone (top 0.6 wide)': _keystoned,
+    'keystone, top 0.6': _keystoned,
 }
 
 
