@@ -151,13 +151,13 @@ def real_photos(real_dir: pathlib.Path) -> list[tuple[dict, np.ndarray]] | None:
             for lab in json.loads(labels_file.read_text())['images']]
 
 
-def real_scores(real_dir: pathlib.Path, detector, paper) -> dict:
+def real_scores(real_dir: pathlib.Path, photos, detector, paper) -> dict:
     """Both detectors on the labelled real photographs (../shared/real_seams, not in the repo):
     a positive is detected when both labelled points are within 5 px (at a 1280 px long side)
     of the detected line and the direction within 5 deg; a false seam is one found on a
     negative. Median error over the positives found; the confident answers' precision, and
-    the share of positives found right at confidence >= 0.5 (what the stack would weld)."""
-    photos = real_photos(real_dir)
+    the share of positives found right at confidence >= 0.5 (what the stack would weld).
+    photos: real_photos(real_dir)."""
     if photos is None:
         return {'real_set': 'absent'}
     labels = [lab for lab, _ in photos]
@@ -250,7 +250,7 @@ def _cropped(image: np.ndarray, line, x0: int, y0: int, x1: int, y1: int):
         if abs(d[k]) > 1e-9:
             a, b = -p[0][k] / d[k], (hi - p[0][k]) / d[k]
             t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
-    return out, np.concatenate([p[0] + t0 * d, p[0] + min(t1, 1.0) * d]).tolist()
+    return out, np.concatenate([p[0] + t0 * d, p[0] + t1 * d]).tolist()
 
 
 def _zoomed(image: np.ndarray, line):
@@ -296,12 +296,11 @@ PHOTO_CHANGES = {
 }
 
 
-def real_change_scores(real_dir: pathlib.Path, detector, paper) -> tuple[dict, list[str]]:
+def real_change_scores(found, detector, paper) -> tuple[dict, list[str]]:
     """Both detectors on the real photographs changed as another camera, lens or lamp would
     change them (PHOTO_CHANGES, labels mapped too), scored as real_scores does: the share of
     positives right and (ours) right at confidence >= 0.5, false seams on the negatives, over
-    every change; and a line per change."""
-    found = real_photos(real_dir)
+    every change; and a line per change. found: real_photos of the photos' folder."""
     if found is None:
         return {}, []
     photos = [(image, lab['line_px'] if lab['seam_present'] else None) for lab, image in found]
@@ -629,8 +628,8 @@ def main() -> None:
                              "'real_set': 'absent' in the JSON when it is not there")
     parser.add_argument('--real-changes', type=int, default=1,
                         help='also score the real photos changed as another camera, lens or '
-                             'lamp would (mono, scaled, 4K, JPEG q20, turned, dim, bright, '
-                             'a light ramp, noise; real_changed_* keys; 0 skips it)')
+                             f'lamp would ({", ".join(PHOTO_CHANGES)}; real_changed_* keys; '
+                             '0 skips it)')
     parser.add_argument('--hard-seams', type=int, default=200,
                         help='scenes with a seam from the seeded hard set (0 with '
                              '--hard-negatives 0 skips it)')
@@ -716,7 +715,8 @@ def main() -> None:
     hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
         hard_scores(detector, paper, args.hard_seams, args.hard_negatives, args.hard_cache,
                     args.hard_overlays, args.hard_rows)
-    changed, changed_lines = real_change_scores(pathlib.Path(args.real), detector, paper) \
+    photos = real_photos(pathlib.Path(args.real))
+    changed, changed_lines = real_change_scores(photos, detector, paper) \
         if args.real and args.real_changes else ({}, [])
     for line in hard_lines + changed_lines:
         print(line)
@@ -773,7 +773,7 @@ def main() -> None:
         'paper_false_seams': sum(r['paper_found'] for r in negatives),
         **(bag_scores(pathlib.Path(args.bags), camera, detector)
            if args.bags and pathlib.Path(args.bags).is_dir() else {}),
-        **real_scores(pathlib.Path(args.real), detector, paper),
+        **real_scores(pathlib.Path(args.real), photos, detector, paper),
         **changed,
         **hard,
         'threads': 1,
