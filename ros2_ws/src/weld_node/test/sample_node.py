@@ -1,9 +1,13 @@
 """A small node for the run_node tests: a table, a parameter with choices, a cleanup hook.
 
-    python sample_node.py [--fail-config] [--late-publish] [--ros-args ...]
+    python sample_node.py [--fail-config] [--late-publish] [--late-error] [--bug]
+        [--ros-args ...]
 
 --late-publish: a timer callback sends its own process SIGTERM, waits until the signal has shut
 the context down, and publishes then (what a callback that was already queued does).
+--late-error: the same, then raises the RuntimeError the EventsExecutor raised, once in about
+150 stops of a whole stack, while a signal shut the context down.
+--bug: a timer callback raises, with no signal.
 """
 
 import os
@@ -36,22 +40,35 @@ class SampleNode(Node):
 
     PARAMETERS = SAMPLE
 
-    def __init__(self, fail: bool = False, late_publish: bool = False, **kwargs):
+    def __init__(self, fail: bool = False, late_publish: bool = False, late_error: bool = False,
+                 bug: bool = False, **kwargs):
         super().__init__('sample_node', **kwargs)
         self.values = declare_parameters(self, self.PARAMETERS)
         if fail:
             raise ConfigError('the sample is configured to fail')
         print(f'values {self.values}', flush=True)
-        if late_publish:
-            self.pub = self.create_publisher(Empty, 'sample_ticks', 10)
-            self.create_timer(0.2, self._late_publish)
+        self.pub = self.create_publisher(Empty, 'sample_ticks', 10)
+        if late_publish or late_error:
+            self.create_timer(0.2, self._late_error if late_error else self._late_publish)
+        if bug:
+            self.create_timer(0.2, self._bug)
 
-    def _late_publish(self) -> None:
+    def _signalled(self) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
         deadline = time.monotonic() + 5.0
         while self.context.ok() and time.monotonic() < deadline:
             time.sleep(0.01)
+
+    def _late_publish(self) -> None:
+        self._signalled()
         self.pub.publish(Empty())
+
+    def _late_error(self) -> None:
+        self._signalled()
+        raise RuntimeError("Unable to convert call argument '0' to Python object")
+
+    def _bug(self) -> None:
+        raise ZeroDivisionError('the sample divided by zero')
 
 
 def cleanup(node: SampleNode) -> None:
@@ -59,7 +76,8 @@ def cleanup(node: SampleNode) -> None:
 
 
 if __name__ == '__main__':
-    flags = {'--fail-config': 'fail', '--late-publish': 'late_publish'}
+    flags = {'--fail-config': 'fail', '--late-publish': 'late_publish',
+             '--late-error': 'late_error', '--bug': 'bug'}
     argv = [a for a in sys.argv if a not in flags]
     sys.exit(run_node(SampleNode, argv, node_kwargs={v: k in sys.argv for k, v in flags.items()},
                       fatal_errors=(ConfigError,), fatal_code=1, cleanup=cleanup))

@@ -128,3 +128,24 @@ def test_a_callback_that_publishes_after_the_stop_signal_is_not_a_failure():
     out = run('--late-publish')
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'Traceback' not in out.stderr and 'cleanup ran' in out.stdout, out.stderr
+
+
+def test_an_executor_error_during_a_stop_is_one_line_and_the_stop_goes_on():
+    """A signal that shuts the context down while the EventsExecutor dispatches can make it
+    raise errors of its own (once in about 150 whole-stack stops: "Unable to convert call
+    argument '0' to Python object", exit 1 with a traceback before). The node still cleans up
+    and exits 0; one line names the error."""
+    out = run('--late-error')
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert 'Traceback' not in out.stderr and 'cleanup ran' in out.stdout, out.stderr
+    assert out.stderr.strip().splitlines()[-1] == \
+        "sample_node: while stopping: RuntimeError: Unable to convert call argument '0' to " \
+        'Python object'
+
+
+def test_an_error_in_a_callback_without_a_stop_is_a_bug_with_its_traceback():
+    out = run('--bug')
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert 'Traceback' in out.stderr and 'in _bug' in out.stderr, out.stderr
+    assert out.stderr.strip().splitlines()[-1] == 'ZeroDivisionError: the sample divided by zero'
+    assert 'cleanup ran' in out.stdout

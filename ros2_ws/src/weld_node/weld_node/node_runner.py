@@ -14,6 +14,7 @@ from __future__ import annotations
 import gc
 import sys
 import threading
+import time
 import traceback
 from typing import Any, Callable, Iterable
 
@@ -145,6 +146,28 @@ def new_executor():
     return EventsExecutor()
 
 
+SHUTDOWN_GRACE_S = 0.5   # [s] how long an error is given to turn out to be a stop's
+
+
+def _failure_code(name: str, exc: Exception, context, grace: float = SHUTDOWN_GRACE_S) -> int:
+    """The exit code for an error raised out of the spin, printed: EXIT_FAILED with its
+    traceback (a bug), unless a signal shut the context down (waited for up to grace [s]:
+    rclpy's signal handler shuts the context down beside the executor, which may raise
+    first). Then it is the end of a stop, EXIT_OK: silent when a callback queued before the
+    signal published into the gone context, one line for the EventsExecutor's own errors (once
+    in about 150 stops of a whole stack: "Unable to convert call argument '0' to Python
+    object")."""
+    deadline = time.monotonic() + grace
+    while context.ok():
+        if time.monotonic() >= deadline:
+            traceback.print_exception(exc)
+            return EXIT_FAILED
+        time.sleep(0.01)
+    if not _after_shutdown(exc):
+        print(f'{name}: while stopping: {type(exc).__name__}: {exc}', file=sys.stderr)
+    return EXIT_OK
+
+
 def _after_shutdown(exc: Exception) -> bool:
     """The error of a publish (or log) made after the context was shut down."""
     return 'context is invalid' in str(exc)
@@ -194,6 +217,7 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
     context = rclpy.get_default_context()
     node = None
     executor = None
+    failure: Exception | None = None
     code = EXIT_OK
     try:
         node = node_class(**(node_kwargs or {}))
@@ -225,11 +249,7 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
         print(f'{name}: {exc}', file=sys.stderr)
         code = fatal_code
     except Exception as exc:
-        if context.ok() or not _after_shutdown(exc):   # a bug: say where, still shut down
-            traceback.print_exc()
-            code = EXIT_FAILED
-        # else the EventsExecutor ran a callback already queued when a signal shut the
-        # context down, and its publish found the context gone: the ordinary end of a stop
+        failure = exc               # judged after the cleanup: the arc goes off first
     finally:
         if node is not None:
             try:
@@ -239,5 +259,7 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
                 if executor is not None:
                     executor.shutdown(timeout_sec=1.0)
                 node.destroy_node()
+        if failure is not None:
+            code = _failure_code(name, failure, context)
         rclpy.try_shutdown()
     return code
