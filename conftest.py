@@ -34,10 +34,11 @@ def pytest_configure(config):
     # (3 s per run) is cut to 0.5 s; the test of a second stack restores it for that stack.
     os.environ['WELD_STACK_DOMAIN_CHECK_S'] = '0.5'
     # Tests publish raw 1280x1024 frames (up to 3.9 MB) from this process and its children:
-    # the stack's large-frame Fast DDS profile (shared memory instead of lossy UDP fragments),
-    # as the entry script gives its camera publishers.
-    from weld_supervisor.graph import camera_publisher_env
-    os.environ.update(camera_publisher_env())
+    # the stack's large-frame Fast DDS profile (shared memory instead of lossy UDP fragments,
+    # and a participant announced for its first 6 s), as the entry script gives its camera
+    # publishers. The entry script still gives its own nodes their profiles.
+    from weld_supervisor.graph import fastdds_profile_env
+    os.environ.update(fastdds_profile_env(camera=True))
 
 
 @pytest.fixture(autouse=True)

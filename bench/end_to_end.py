@@ -7,9 +7,13 @@
    many frames. Baseline in the same run: the age of the camera image itself on arrival in
    this process (the DDS transport of a frame alone).
 2. Executed-path error: the whole demo (weld_stack.py) on the same bag, read from its report.
+3. Discovery, as a run starts: a subscriber and six idle participants start together, the bag
+   player 1 s later; seconds from the player's start to the subscriber's first frame, with the
+   stack's Fast DDS profiles (weld_supervisor.graph.fastdds_profile_env) and, alternating in
+   the same run as the baseline, with Fast DDS's defaults.
 
 Last line: one JSON object with latency_p50_ms, latency_p99_ms, executed_rms_mm,
-executed_max_mm, quantization_floor_rms_mm and more.
+executed_max_mm, quantization_floor_rms_mm, discovery_first_frame_p50_s and more.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import argparse
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 import tempfile
@@ -26,7 +31,7 @@ import time
 
 import numpy as np
 
-from weld_supervisor.graph import build_graph
+from weld_supervisor.graph import FASTDDS_PROFILE_ENV, build_graph, fastdds_profile_env
 from weld_supervisor.options import StackOptions
 from weld_supervisor.processes import NodeProcess, node_command
 
@@ -126,6 +131,78 @@ def measure_weld(bag: pathlib.Path) -> dict:
     return summary
 
 
+# A participant of measure_discovery: 'first' prints 'ready', then the wall time of its first
+# camera_info ('none' after argv[1] s); 'idle' (a node of the stack) spins until stopped.
+_PARTICIPANT = """
+import sys, time, rclpy
+from sensor_msgs.msg import CameraInfo
+from weld_msgs.qos import CAMERA_INFO, qos_for
+rclpy.init()
+node = rclpy.create_node('bench_discovery')
+got = []
+if sys.argv[2] == 'first':
+    node.create_subscription(CameraInfo, CAMERA_INFO, lambda m: got.append(time.time()),
+                             qos_for(CAMERA_INFO))
+print('ready', flush=True)
+deadline = time.monotonic() + float(sys.argv[1])
+while not got and time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.02)
+print(got[0] if got else 'none', flush=True)
+"""
+
+
+def measure_discovery(bag: pathlib.Path, trials: int, others: int = 6, lead: float = 1.0,
+                      wait: float = 15.0) -> dict:
+    """[s] from the bag player's start to a subscriber's first frame, as in a run: the
+    subscriber and `others` idle participants start together, the player lead [s] later.
+    trials times with the stack's profiles, as often with Fast DDS's defaults (alternating)."""
+    times: dict[str, list[float]] = {'stack': [], 'default': []}
+    base = {k: v for k, v in os.environ.items()
+            if k not in (FASTDDS_PROFILE_ENV, 'FASTDDS_DEFAULT_PROFILES_FILE')}
+    for trial in range(2 * trials):
+        mode = ('stack', 'default')[trial % 2]
+        node_env, player_env = dict(base), dict(base)
+        if mode == 'stack':
+            node_env.update(fastdds_profile_env(environ=base))
+            player_env.update(fastdds_profile_env(camera=True, environ=base))
+        procs = [subprocess.Popen([sys.executable, '-c', _PARTICIPANT, str(wait), role],
+                                  env=node_env, stdout=subprocess.PIPE,
+                                  stderr=subprocess.DEVNULL, text=True)
+                 for role in ['first'] + ['idle'] * others]
+        sub = procs[0]
+        try:
+            if sub.stdout.readline().strip() != 'ready':
+                raise RuntimeError('the discovery subscriber did not start')
+            time.sleep(lead)
+            start = time.time()
+            procs.append(subprocess.Popen(
+                [sys.executable, '-m', 'weld_bags.bag_player', str(bag), '--loop'],
+                env=player_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            first = sub.stdout.readline().strip()
+        finally:
+            for proc in procs:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)
+            for proc in procs:
+                try:
+                    proc.wait(10.0)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+        times[mode].append(float(first) - start if first not in ('none', '') else wait)
+        print(f'  discovery {trial + 1}/{2 * trials} ({mode}): {times[mode][-1]:.2f} s',
+              flush=True)
+    out = {}
+    for mode, key in (('stack', 'discovery_first_frame'),
+                      ('default', 'baseline_default_discovery_first_frame')):
+        t = np.array(times[mode])
+        out[f'{key}_p50_s'] = round(float(np.median(t)), 2)
+        out[f'{key}_max_s'] = round(float(np.max(t)), 2)
+        out[f'{key}_over_1_5_s'] = int(np.sum(t > 1.5))
+    out['discovery_trials'] = trials
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--bag', type=pathlib.Path, default=DEFAULT_BAG)
@@ -135,6 +212,9 @@ def main() -> int:
     parser.add_argument('--rate', type=float, default=6.0,
                         help='bag replay rate for the latency part (the 5 fps bags x 6 = the '
                              "paper's 30 fps camera)")
+    parser.add_argument('--discovery-trials', type=int, default=10,
+                        help='player starts timed with the stack\'s Fast DDS profiles, and as '
+                             'many with the defaults (0: skip)')
     args = parser.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(40 + os.getpid() % 40))
@@ -145,6 +225,15 @@ def main() -> int:
     weld = measure_weld(args.bag)
     print(f'executed: RMS {weld["executed_rms_mm"]} mm, max {weld["executed_max_mm"]} mm, '
           f'servo floor {weld["quantization_floor_rms_mm"]} mm', flush=True)
+    discovery = measure_discovery(args.bag, args.discovery_trials) \
+        if args.discovery_trials > 0 else {}
+    if discovery:
+        print(f'first frame after the player starts: p50 '
+              f'{discovery["discovery_first_frame_p50_s"]} s, max '
+              f'{discovery["discovery_first_frame_max_s"]} s with the stack\'s profiles; '
+              f'p50 {discovery["baseline_default_discovery_first_frame_p50_s"]} s, max '
+              f'{discovery["baseline_default_discovery_first_frame_max_s"]} s with Fast DDS\'s '
+              'defaults', flush=True)
     floor = weld['quantization_floor_rms_mm']
     out = {
         'bench': 'end_to_end', 'bag': args.bag.name, **latency,
@@ -154,7 +243,7 @@ def main() -> int:
         'detection_rms_mm': weld['detection_rms_mm'],
         'achieved_travel_speed_mm_s': weld['achieved_travel_speed_mm_s'],
         'planned_travel_speed_mm_s': weld['planned_travel_speed_mm_s'],
-        'demo_wall_s': weld['demo_wall_s'],
+        'demo_wall_s': weld['demo_wall_s'], **discovery,
     }
     print(json.dumps(out))
     return 0

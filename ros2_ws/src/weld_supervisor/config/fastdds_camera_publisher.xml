@@ -10,6 +10,7 @@
   An 8 MB segment (six frames in flight) carries them through shared memory. Only the writer's segment matters:
   readers (seam_detector, ros2 topic echo/hz) keep the default profile and still receive them.
   The transports are the default ones (shared memory, then UDPv4), only the segment is larger.
+  It announces itself for its first 6 s as fastdds_stack.xml does (that file says why).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -30,6 +31,14 @@
         <transport_id>weld_camera_udp</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
+      <builtin>
+        <discovery_config>
+          <initialAnnouncements>
+            <count>30</count>
+            <period><nanosec>200000000</nanosec></period>
+          </initialAnnouncements>
+        </discovery_config>
+      </builtin>
     </rtps>
   </participant>
 </profiles>

@@ -68,20 +68,31 @@ def test_a_scenario_runs_the_live_camera_and_tracking_reaches_the_detector_and_d
     assert nice['camera_sim'] > 0 and nice['seam_detector'] > 0 and nice['weld_driver'] == 0
 
 
-def test_camera_publishers_get_the_large_frame_profile_unless_the_user_has_one(
+def test_camera_publishers_get_the_large_frame_profile_the_other_nodes_the_stacks(
         tmp_path, monkeypatch):
+    """Unless the user has a profile of their own: then every process keeps it."""
     monkeypatch.delenv('FASTRTPS_DEFAULT_PROFILES_FILE', raising=False)
     monkeypatch.delenv('FASTDDS_DEFAULT_PROFILES_FILE', raising=False)
     graph = build_graph(StackOptions(scenario=tmp_path / 'still.yaml'), tmp_path)
     env = {spec.name: spec.env for spec, _ in graph}
-    profile = pathlib.Path(env['camera_sim']['FASTRTPS_DEFAULT_PROFILES_FILE'])
-    assert profile.is_file() and '<segment_size>8388608' in profile.read_text()
-    assert env['seam_detector'] == {} and env['weld_driver'] == {}
-    from weld_supervisor.graph import camera_publisher_env
-    assert camera_publisher_env(str(tmp_path / 'no_such_shm')) == {}   # no room: default way
+    camera = pathlib.Path(env['camera_sim']['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    assert camera.is_file() and '<segment_size>8388608' in camera.read_text()
+    stack = pathlib.Path(env['seam_detector']['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    assert stack.name == 'fastdds_stack.xml' and '<count>30</count>' in stack.read_text()
+    assert '<count>30</count>' in camera.read_text()
+    assert env['weld_driver'] == env['anfis_ik'] == env['seam_detector']
+    assert env['servo_bus_sim'] == {}                     # not a ROS node
+    from weld_supervisor.graph import fastdds_profile_env
+    no_room = fastdds_profile_env(camera=True, shm=str(tmp_path / 'no_such_shm'))
+    assert no_room == env['seam_detector']                # no room for the segment
+    # The entry script's own profile (the stack's) is not taken for the user's.
+    monkeypatch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', str(stack))
+    graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap'), tmp_path)
+    env = {spec.name: spec.env for spec, _ in graph}
+    assert env['bag_player'] == {'FASTRTPS_DEFAULT_PROFILES_FILE': str(camera)}
     monkeypatch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', str(tmp_path / 'mine.xml'))
     graph = build_graph(StackOptions(bag=tmp_path / 'a.mcap'), tmp_path)
-    assert {spec.name: spec.env for spec, _ in graph}['bag_player'] == {}
+    assert all(spec.env == {} for spec, _ in graph)
 
 
 def test_travel_speed_and_record_reach_their_nodes(tmp_path):

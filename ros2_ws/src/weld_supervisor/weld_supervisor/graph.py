@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+from typing import Mapping
 
 from weld_supervisor.errors import StackError
 from weld_supervisor.options import StackOptions
@@ -33,27 +34,43 @@ BACKGROUND_NODES = ('trajectory_planner', 'anfis_ik', 'seam_detector', 'camera_s
 LATENCY_NODES = ('seam_detector',)
 # The processes that publish raw camera frames (1.3 MB at 1280x1024) get a Fast DDS profile
 # with a shared-memory segment large enough for a frame (config/fastdds_camera_publisher.xml
-# says why), unless the user chose a profile of their own.
+# says why); every other node and the entry script one that only announces each participant
+# for longer when it starts (config/fastdds_stack.xml: found in 0.1 s, not 2.5-3 s). Neither
+# when the user chose a profile of their own.
 CAMERA_PUBLISHERS = ('camera_sim', 'camera_node', 'bag_player')
 FASTDDS_PROFILE_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 SHM_FREE_NEEDED = 256 * 2**20   # [bytes] free in /dev/shm for the 8 MB segment to be asked for
 
 
-def camera_publisher_env(shm: str = '/dev/shm') -> dict[str, str]:
-    """The environment added to a camera publisher: the large-frame Fast DDS profile, or
-    nothing when the user's environment names a profile (theirs is kept) or /dev/shm is small
-    (a container's 64 MB default: then the frames go the default way)."""
-    if os.environ.get(FASTDDS_PROFILE_ENV) or os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE'):
-        return {}
-    try:
-        free = os.statvfs(shm)
-        if free.f_bavail * free.f_frsize < SHM_FREE_NEEDED:
+FASTDDS_PROFILES = ('fastdds_stack.xml', 'fastdds_camera_publisher.xml')
+
+
+def fastdds_profile_env(camera: bool = False, shm: str = '/dev/shm',
+                        environ: Mapping[str, str] = os.environ) -> dict[str, str]:
+    """The environment added to a process of the stack: the large-frame Fast DDS profile for a
+    camera publisher (the stack's profile instead when /dev/shm is small: a container's 64 MB
+    default), the stack's profile for any other; nothing when environ (the user's) names a
+    profile of theirs (it is kept; one of these two, as the entry script sets for itself, is
+    not the user's)."""
+    config = _config_dir()
+    for variable in (FASTDDS_PROFILE_ENV, 'FASTDDS_DEFAULT_PROFILES_FILE'):
+        chosen = environ.get(variable)
+        if chosen and pathlib.Path(chosen) not in {config / n for n in FASTDDS_PROFILES}:
             return {}
-    except OSError:
-        return {}
+    name = FASTDDS_PROFILES[0]
+    if camera:
+        try:
+            free = os.statvfs(shm)
+            if free.f_bavail * free.f_frsize >= SHM_FREE_NEEDED:
+                name = FASTDDS_PROFILES[1]
+        except OSError:
+            pass
+    return {FASTDDS_PROFILE_ENV: str(config / name)}
+
+
+def _config_dir() -> pathlib.Path:
     from ament_index_python.packages import get_package_share_directory
-    share = pathlib.Path(get_package_share_directory('weld_supervisor'))
-    return {FASTDDS_PROFILE_ENV: str(share / 'config' / 'fastdds_camera_publisher.xml')}
+    return pathlib.Path(get_package_share_directory('weld_supervisor')) / 'config'
 
 
 def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
@@ -110,8 +127,8 @@ def build_graph(options: StackOptions, run_dir: pathlib.Path) -> Graph:
         if spec.name in BACKGROUND_NODES and not (options.tracking and
                                                   spec.name in LATENCY_NODES):
             spec.nice = NICE_BACKGROUND
-        if spec.name in CAMERA_PUBLISHERS:
-            spec.env.update(camera_publisher_env())
+        if spec.ros_node:
+            spec.env.update(fastdds_profile_env(camera=spec.name in CAMERA_PUBLISHERS))
     if options.run_id:
         for spec, overrides in graph:
             if spec.name in RUN_NODES:

@@ -16,6 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from weld_msgs.msg import ExecutionState, SeamPath
 from weld_node.node_runner import new_executor
 
+from weld_supervisor.graph import fastdds_profile_env
 from weld_supervisor.monitor import START_RETRY_S, Monitor
 from weld_supervisor.options import StackOptions
 from weld_supervisor.preflight import discovery_wait, nodes_already_running
@@ -301,6 +302,8 @@ class Supervisor:
         """Run the graph to its end; the exit code (EXIT_*)."""
         signal.signal(signal.SIGINT, self._on_signal)
         signal.signal(signal.SIGTERM, self._on_signal)
+        # The entry script's own participant (its monitor) announces itself as its nodes do.
+        os.environ.update(fastdds_profile_env())
         rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         monitor = Monitor(self.records, tracking=self.options.tracking)
         executor = new_executor()
