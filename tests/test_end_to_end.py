@@ -17,7 +17,7 @@ from weld_supervisor.background_run import BackgroundRun
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BAGS = ROOT / 'bags'
 NEGATIVE = ('no_joint', 'empty_table')
-FAST = ['--travel-speed', '0.03', '--timeout', '90']
+FAST = ['--travel-speed', '0.06', '--timeout', '90']
 
 pytestmark = pytest.mark.e2e
 

@@ -171,7 +171,7 @@ def test_an_operator_started_run_ends_like_an_auto_run(tmp_path, ros_context):
         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.TRANSIENT_LOCAL))
     stack = RunningStack(tmp_path, '--start', 'operator', '--bag', SHORT_BAG, '--report',
-                         tmp_path / 'report', '--travel-speed', '0.03', '--timeout', '90')
+                         tmp_path / 'report', '--travel-speed', '0.06', '--timeout', '90')
     try:
         waiting = ros_context.spin_until(
             lambda: any(s.state == ExecutionState.STATE_WAITING_START for s in states), 120.0)

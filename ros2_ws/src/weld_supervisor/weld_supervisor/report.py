@@ -186,10 +186,16 @@ def _image_array(msg) -> np.ndarray | None:
         return None
 
 
-def write_figure(result: dict, path: pathlib.Path) -> None:
+def load_plotting():
+    """matplotlib.pyplot on the Agg backend (imported on first use: ~1 s)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    return plt
+
+
+def write_figure(result: dict, path: pathlib.Path) -> None:
+    plt = load_plotting()
     moving = result['moving']
     rows = 3 if moving is not None and (result['tracking'] is not None
                                         or moving['moved_mm'] > MOVED_MM) else 2

@@ -51,6 +51,13 @@ def driver_waits_with(execution: list[tuple], trajectories) -> bool:
     return last[1] == ExecutionState.STATE_WAITING_START and last[4] in trajectories
 
 
+def _prepare_report() -> None:
+    """Import the report's plotting (matplotlib, ~1 s of CPU) in the background while the weld
+    runs, so the report is written that much sooner after it."""
+    from weld_supervisor import report
+    threading.Thread(target=report.load_plotting, name='report-imports', daemon=True).start()
+
+
 class Supervisor:
     """Starts the children, runs the status loop, decides the exit code, stops everything."""
 
@@ -234,6 +241,7 @@ class Supervisor:
         self.start_requested = True
         self.started_at = time.time_ns() - 1
         self.weld_seam = seam
+        _prepare_report()
         print(f'\nweld_stack: seam stable over {seam.frames_used} frames; starting the weld',
               flush=True)
 
@@ -290,6 +298,7 @@ class Supervisor:
         self.start_requested = True
         self.started_at = executing[0] - 1
         self.weld_seam = seam
+        _prepare_report()
         print('\nweld_stack: the weld was started (/weld/start); the run ends with it',
               flush=True)
         return True
