@@ -168,3 +168,14 @@ def test_the_cache_gives_the_same_bytes_and_truth(specs, tmp_path):
         np.testing.assert_array_equal(frame.camera.camera_matrix, fresh.camera.camera_matrix)
         assert frame.conditions == fresh.conditions and frame.joint_type == fresh.joint_type
     assert hf.image_hash(again) == hf.image_hash(fresh)
+
+
+def test_the_cache_key_follows_the_code_not_its_comments_or_docstrings():
+    code = 'def f(x):\n    """Twice x."""\n    return 2 * x  # doubled\n'
+    same = '"""A module."""\n\n\ndef f(x):\n    # twice, as the renderer wants it\n' \
+           '    return 2 * (x)\n'
+    other = 'def f(x):\n    """Twice x."""\n    return 3 * x\n'
+    assert hf.code_text(code) == hf.code_text(same)
+    assert hf.code_text(code) != hf.code_text(other)
+    assert hf.code_text('def g():\n    """Only a docstring."""\n') == \
+        hf.code_text('def g():\n    pass\n')

@@ -7,6 +7,7 @@ set, and its command line (`make hardset`).
 from __future__ import annotations
 
 import argparse
+import ast
 import hashlib
 import json
 import pathlib
@@ -27,14 +28,29 @@ from weld_sim.hard_scenes import (HARD_SET_SEED, N_NEGATIVES, N_SEAMS, HardFrame
 
 def source_key() -> str:
     """12 hex digits of the sha256 of the code that renders the set (the hard_scene
-    modules, the renderer's pieces, the camera model): a cache made by other code is never read."""
+    modules, the renderer's pieces, the camera model; as code_text gives it, so that a comment,
+    a docstring or the layout may change without a new render): a cache made by other code is
+    never read."""
     from weld_perception import camera_model
     from weld_sim import hard_scene_geometry, hard_scene_shading, hard_scenes
     h = hashlib.sha256()
     for module in (hard_scenes, hard_scene_geometry, hard_scene_shading, sr, camera_model):
-        h.update(pathlib.Path(module.__file__).read_bytes())
-    h.update(f'{cv2.__version__} {np.__version__}'.encode())
+        h.update(code_text(pathlib.Path(module.__file__).read_text()).encode())
+    h.update(f'{cv2.__version__} {np.__version__} {sys.version_info[:2]}'.encode())
     return h.hexdigest()[:12]
+
+
+def code_text(source: str) -> str:
+    """Python source as what it does: its syntax tree (ast.dump, which keeps no comments, line
+    numbers or layout) without the docstrings of the module, its classes and functions."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            first = node.body[0] if node.body else None
+            if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+                    and isinstance(first.value.value, str)):
+                node.body = node.body[1:] or [ast.Pass()]
+    return ast.dump(tree)
 
 
 def cached_render(spec: HardSpec, cache_root: str | pathlib.Path) -> HardFrame:
