@@ -239,3 +239,42 @@ def test_bad_frame_index_and_unknown_scene():
         sr.render_frame(sr.scene_by_name('horizontal'), -1)
     with pytest.raises(sr.SceneError, match="no standard scene 'nope'"):
         sr.scene_by_name('nope')
+
+
+def test_a_mark_past_the_imaged_field_is_not_folded_back_into_the_picture(camera):
+    """cv2.projectPoints maps a point past the radius where the barrel distortion turns back
+    (slope of the distorted radius <= 0) to a pixel inside the image; the renderer draws only
+    what the lens images. A line in view is drawn as cv2 draws it."""
+    cam = dataclasses.replace(camera, distortion=np.array([-0.3, 0.0, 0.0, 0.0, 0.0]))
+    depth = cam.translation[2] - cam.plate_surface_z
+
+    def at(xn, yn):       # base_link (k, 2) [m] of normalised image coordinates on the plate
+        optical = np.column_stack([xn, yn, np.ones_like(xn)]) * depth
+        return (cam.translation + optical @ cam.rotation.T)[:, :2]
+
+    # 1 - 0.3 r^2 turns the radius back past r = 1.83: r 1.75-1.9 lands near the centre
+    far = at(np.array([1.75, 1.9]), np.zeros(2))
+    px = sr._project_polyline(cam, far)
+    assert np.all((px >= 0) & (px < [cam.width, cam.height])), px   # folded back into view
+    layer = np.zeros((cam.height, cam.width), np.float32)
+    sr._draw_lines(layer, cam, [far], 0.002, cam.metres_per_pixel())
+    assert not layer.any()
+    across = at(np.array([-3.0, 3.0]), np.array([0.05, 0.05]))     # leaves the field twice
+    sr._draw_lines(layer, cam, [across], 0.002, cam.metres_per_pixel())
+    rows, cols = np.nonzero(layer)
+    # imaged while the slope 1 - 0.9 r^2 >= 0.2: |r| <= 0.943
+    xn = np.linspace(-0.943, 0.943, 200)
+    imaged = sr._project_polyline(cam, at(xn, np.full(200, 0.05)))
+    thick = max(1, int(round(0.002 / cam.metres_per_pixel())))
+    lo, hi = imaged.min(axis=0) - thick - 1, imaged.max(axis=0) + thick + 1
+    assert rows.size and np.all((cols >= lo[0]) & (cols <= hi[0]))
+    assert np.all((rows >= lo[1]) & (rows <= hi[1]))
+    first, last = sorted((imaged[0, 0], imaged[-1, 0]))          # all of that part, clipped
+    assert cols.min() <= max(first, 0) + 2 and cols.max() >= min(last, cam.width - 1) - 2
+    near = at(np.array([-0.2, 0.2]), np.array([0.1, 0.1]))
+    mine = np.zeros_like(layer)
+    sr._draw_lines(mine, cam, [near], 0.002, cam.metres_per_pixel())
+    theirs = np.zeros_like(layer)
+    pts = np.round(sr._project_polyline(cam, near) * 16).astype(np.int32).reshape(-1, 1, 2)
+    cv2.polylines(theirs, [pts], False, 1.0, thick, cv2.LINE_AA, shift=4)
+    assert np.array_equal(mine, theirs)

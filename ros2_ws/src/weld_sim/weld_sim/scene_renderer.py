@@ -272,12 +272,59 @@ def _project_polyline(camera: CameraModel, xy: np.ndarray) -> np.ndarray:
 def _draw_lines(layer: np.ndarray, camera: CameraModel, segments: list, width_m: float,
                 pixel_m: float, value: float = 1.0, origin: tuple[int, int] = (0, 0)) -> None:
     """Draw base_link polylines (each (k, 2) [m]) antialiased into a float32 layer whose
-    pixel (0, 0) is image pixel origin (row, col)."""
+    pixel (0, 0) is image pixel origin (row, col). Only the parts the lens model images
+    (_imaged_runs): past that, the distortion polynomial folds points back into the view."""
     thick = max(1, int(round(width_m / pixel_m)))
-    for xy in segments:
-        px = _project_polyline(camera, np.asarray(xy)) - np.array([origin[1], origin[0]])
+    for xy in (run for line in segments for run in _imaged_runs(camera, np.asarray(line))):
+        px = _project_polyline(camera, xy) - np.array([origin[1], origin[0]])
         pts = np.round(px * 16).astype(np.int32).reshape(-1, 1, 2)      # shift=4: 1/16 px
         cv2.polylines(layer, [pts], False, float(value), thick, cv2.LINE_AA, shift=4)
+
+
+IMAGED_MIN_SLOPE = 0.2     # d(distorted radius)/d(radius) below which a point is not imaged
+RUN_STEP_M = 0.001         # [m] a polyline reaching past the imaged field is cut at this step
+
+
+def _imaged(camera: CameraModel, xy: np.ndarray) -> np.ndarray:
+    """Which base_link points (k, 2) [m] at the plate surface the lens model images: in front
+    of the camera, and where its radial distortion still grows outwards (slope at least
+    IMAGED_MIN_SLOPE); farther out cv2.projectPoints maps them back inwards."""
+    pts = np.column_stack([xy, np.full(len(xy), camera.plate_surface_z)])
+    cam = (pts - camera.translation) @ camera.rotation
+    z = cam[:, 2]
+    ok = z > 1e-3
+    r2 = np.where(ok, (cam[:, 0] ** 2 + cam[:, 1] ** 2) / np.where(ok, z, 1.0) ** 2, 0.0)
+    d = np.zeros(5)
+    d[:min(5, camera.distortion.size)] = np.ravel(camera.distortion)[:5]
+    k1, k2, k3 = d[0], d[1], d[4]
+    slope = 1 + 3 * k1 * r2 + 5 * k2 * r2 ** 2 + 7 * k3 * r2 ** 3
+    return ok & (slope >= IMAGED_MIN_SLOPE)
+
+
+def _imaged_runs(camera: CameraModel, xy: np.ndarray) -> list[np.ndarray]:
+    """The polyline xy (k, 2) [m] as the runs of it the camera images: the whole polyline,
+    unchanged, when all of it is; else split where it leaves the field (found to RUN_STEP_M),
+    each run its own vertices plus the points where it enters and leaves."""
+    if len(xy) == 0:
+        return []
+    if np.all(_imaged(camera, xy)):
+        return [xy]
+    points, vertex = [], []
+    for a, b in zip(xy[:-1], xy[1:]):
+        n = max(1, int(math.ceil(np.linalg.norm(b - a) / RUN_STEP_M)))
+        points.append(a + np.arange(n)[:, None] / n * (b - a))
+        vertex.append(np.arange(n) == 0)
+    dense = np.vstack(points + [xy[-1:]])
+    vertex = np.concatenate(vertex + [[True]])
+    keep = _imaged(camera, dense)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(np.int8), [0]])))
+    runs = []
+    for i, j in zip(edges[::2], edges[1::2]):          # keep[i:j] all True
+        chosen = vertex[i:j].copy()
+        chosen[0] = chosen[-1] = True
+        if j - i >= 2:
+            runs.append(dense[i:j][chosen])
+    return runs
 
 
 def _segment(p, angle, length, k=8) -> np.ndarray:
