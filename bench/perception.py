@@ -6,17 +6,18 @@ full-resolution refinement) on a scene's first frame, then tracking (profiles al
 seam only; a full search again by itself when the seam is no longer confirmed). Per frame the
 detector, a full search on the same frame (cold) and the straight implementation of the paper's
 sequence (PaperPipeline) are timed (median of --repeat runs, wall clock and process CPU time,
-one OpenCV thread: one core), and scored against the exact ground truth on the plate in
-base_link (seam_metrics: centreline error across the joint, end-point error). Then every frame
-of the recorded bags in bags/ (JPEG) is scored the same way (bag_* keys), and both detectors
-are scored on the labelled real photographs in ../shared/real_seams beside the repository when
-it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise; real_changed_* for
-the same photos changed as another camera, lens or lamp would change them), and on the seeded
-hard set of weld_sim.hard_scenes (hard_* and paper_hard_* keys, a reliability table of the
-confidence; --hard-seams 0 --hard-negatives 0 skips it). Photos and the hard set are scored by
-seam_metrics.line_match, the rule of ../shared/real_seams/score.py (hard_net_found and
-hard_net_right count the answers of the seam network's search). The last line is one JSON
-object.
+one OpenCV thread: one core; the full search once more with OpenCV's default threads, as the
+node runs it: cold_search_ms_median_node_threads), and scored against the exact ground truth on
+the plate in base_link (seam_metrics: centreline error across the joint, end-point error). Then
+every frame of the recorded bags in bags/ (JPEG) is scored the same way (bag_* keys), and both
+detectors are scored on the labelled real photographs in ../shared/real_seams beside the
+repository when it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise;
+real_changed_* for the same photos changed as another camera, lens or lamp would change them),
+and on the seeded hard set of weld_sim.hard_scenes (hard_* and paper_hard_* keys, a reliability
+table of the confidence; --hard-seams 0 --hard-negatives 0 skips it). Photos and the hard set
+are scored by seam_metrics.line_match, the rule of ../shared/real_seams/score.py
+(hard_net_found and hard_net_right count the answers of the seam network's search). The last
+line is one JSON object.
 
 Refits (written to weld_perception/config/confidence_map.yaml, then scored with):
 --fit-confidence (all models), --fit-boundary, --fit-net (after `make seam-net`).
@@ -657,6 +658,7 @@ def main() -> None:
                              'the rest of confidence_map.yaml, then score with it (after '
                              'training the network: training/README.md)')
     args = parser.parse_args()
+    node_threads = cv2.getNumThreads()     # the node leaves OpenCV at its default
     cv2.setNumThreads(1)
     camera = load_camera_model()
     fit = fit_confidence if args.fit_confidence else refit_boundary if args.fit_boundary \
@@ -686,12 +688,17 @@ def main() -> None:
             cold = (t_cold, c_cold)
         else:
             cold = (t_ours, c_ours)
+        # the same full search with OpenCV's threads as the node has them (wall clock)
+        cv2.setNumThreads(node_threads)
+        _, t_node, _ = timed(lambda: detector.detect(frame.image), max(1, args.repeat // 2))
+        cv2.setNumThreads(1)
         base, t_paper, c_paper = timed(lambda: paper.detect(frame.image),
                                        max(1, args.repeat // 2))
         row = dict(scene=spec.name, frame=index, flash=frame.flash, has_seam=frame.has_seam,
                    action=step.outcome,
                    ms=t_ours * 1e3, cpu_ms=c_ours * 1e3, cold_ms=cold[0] * 1e3,
-                   cold_cpu_ms=cold[1] * 1e3, paper_ms=t_paper * 1e3,
+                   cold_cpu_ms=cold[1] * 1e3, cold_node_ms=t_node * 1e3,
+                   paper_ms=t_paper * 1e3,
                    paper_cpu_ms=c_paper * 1e3, found=ours.found,
                    paper_found=base.found, reason=ours.reason)
         if frame.has_seam and ours.found:
@@ -728,6 +735,7 @@ def main() -> None:
     cpu = [r['cpu_ms'] for r in rows]
     cold = [r['cold_ms'] for r in rows]
     cold_cpu = [r['cold_cpu_ms'] for r in rows]
+    cold_node = [r['cold_node_ms'] for r in rows]
     paper_ms = [r['paper_ms'] for r in rows]
     paper_cpu = [r['paper_cpu_ms'] for r in rows]
     per_scene_max = {}
@@ -746,6 +754,8 @@ def main() -> None:
         'cold_search_ms_median': round(statistics.median(cold), 3),
         'cold_search_cpu_ms_median': round(statistics.median(cold_cpu), 3),
         'fps_cold_search': round(1e3 / statistics.median(cold), 1),
+        'cold_search_ms_median_node_threads': round(statistics.median(cold_node), 3),
+        'node_threads': node_threads,
         'paper_ms_median': round(statistics.median(paper_ms), 3),
         'paper_cpu_ms_median': round(statistics.median(paper_cpu), 3),
         'ratio_vs_paper_pipeline': round(statistics.median(paper_ms) / statistics.median(ms),
@@ -776,7 +786,7 @@ def main() -> None:
         **real_scores(pathlib.Path(args.real), photos, detector, paper),
         **changed,
         **hard,
-        'threads': 1,
+        'threads': 1,            # every timing but the *_node_threads one
         'note': 'shared 2-core machine with other jobs running: timings are noisy',
     }
     print(json.dumps(summary))
