@@ -46,12 +46,14 @@ class SampleNode(Node):
         self.values = declare_parameters(self, self.PARAMETERS)
         if fail:
             raise ConfigError('the sample is configured to fail')
-        print(f'values {self.values}', flush=True)
         self.pub = self.create_publisher(Empty, 'sample_ticks', 10)
         if late_publish or late_error:
             self.create_timer(0.2, self._late_error if late_error else self._late_publish)
         if bug:
             self.create_timer(0.2, self._bug)
+        # Last: the signal tests stop the node once this is printed, and a signal inside the
+        # constructor ends the process before run_node has a node to clean up.
+        print(f'values {self.values}', flush=True)
 
     def _signalled(self) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
