@@ -2,6 +2,7 @@
 
 seam_detector: found=false with the reason on /weld/seam_path and ERROR on /diagnostics.
 camera_node: frames, but no /camera/camera_info, and ERROR on /diagnostics.
+Also: a frame cut short by a stop is not reported as a failure of seam_detector.
 """
 
 import numpy as np
@@ -171,3 +172,44 @@ def test_camera_node_publishes_no_camera_info_it_cannot_stand_behind(ros_context
     finally:
         ros_context.executor.remove_node(camera)
         camera.destroy_node()
+
+
+def test_a_frame_cut_short_by_a_stop_is_not_reported_as_a_failure():
+    """A signal that shuts the context down while a frame is processed makes its publish fail
+    ("context is invalid"): the worker ends quietly. An error with the context up is a failure:
+    reported once, and the worker goes on."""
+    import time
+
+    import rclpy
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = SeamDetectorNode(context=context)
+    seen = []
+
+    def process(msg):
+        seen.append(msg)
+        if msg == 'bug':
+            raise ValueError('a bug')
+        context.try_shutdown()
+        raise RuntimeError("Failed to publish: publisher's context is invalid")
+
+    node._process = process
+
+    def hand(msg):
+        with node._lock:
+            node._latest = msg
+            node._lock.notify()
+
+    try:
+        hand('bug')
+        deadline = time.monotonic() + 5.0
+        while 'exception ValueError' not in node._reported and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert 'exception ValueError' in node._reported and node._worker.is_alive()
+        hand('stop')
+        node._worker.join(5.0)
+        assert not node._worker.is_alive() and seen == ['bug', 'stop']
+        assert node._reported == {'exception ValueError'}
+    finally:
+        node.destroy_node()
+        context.try_shutdown()

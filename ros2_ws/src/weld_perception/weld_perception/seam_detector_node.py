@@ -358,6 +358,8 @@ class SeamDetectorNode(Node):
             try:
                 self._process(msg)
             except Exception as exc:      # a bug must not kill the worker: report, go on
+                if not self.context.ok():
+                    return                # a signal stopped the node mid-frame: no failure
                 self._report(f'exception {type(exc).__name__}',
                              f'processing a frame failed: {type(exc).__name__}: {exc}')
 
