@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from weld_supervisor.graph import FASTDDS_PROFILE_ENV, build_graph, fastdds_profile_env
+from weld_supervisor.graph import USER_PROFILE_ENVS, build_graph, fastdds_profile_env
 from weld_supervisor.options import StackOptions
 from weld_supervisor.processes import NodeProcess, node_command
 
@@ -157,8 +157,7 @@ def measure_discovery(bag: pathlib.Path, trials: int, others: int = 6, lead: flo
     subscriber and `others` idle participants start together, the player lead [s] later.
     trials times with the stack's profiles, as often with Fast DDS's defaults (alternating)."""
     times: dict[str, list[float]] = {'stack': [], 'default': []}
-    base = {k: v for k, v in os.environ.items()
-            if k not in (FASTDDS_PROFILE_ENV, 'FASTDDS_DEFAULT_PROFILES_FILE')}
+    base = {k: v for k, v in os.environ.items() if k not in USER_PROFILE_ENVS}
     for trial in range(2 * trials):
         mode = ('stack', 'default')[trial % 2]
         node_env, player_env = dict(base), dict(base)

@@ -39,6 +39,8 @@ LATENCY_NODES = ('seam_detector',)
 # when the user chose a profile of their own.
 CAMERA_PUBLISHERS = ('camera_sim', 'camera_node', 'bag_player')
 FASTDDS_PROFILE_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+# the variables in which a user names a profile of their own (Fast DDS reads either)
+USER_PROFILE_ENVS = (FASTDDS_PROFILE_ENV, 'FASTDDS_DEFAULT_PROFILES_FILE')
 SHM_FREE_NEEDED = 256 * 2**20   # [bytes] free in /dev/shm for the 8 MB segment to be asked for
 
 
@@ -53,10 +55,9 @@ def fastdds_profile_env(camera: bool = False, shm: str = '/dev/shm',
     profile of theirs (it is kept; one of these two, as the entry script sets for itself, is
     not the user's)."""
     config = _config_dir()
-    for variable in (FASTDDS_PROFILE_ENV, 'FASTDDS_DEFAULT_PROFILES_FILE'):
-        chosen = environ.get(variable)
-        if chosen and pathlib.Path(chosen) not in {config / n for n in FASTDDS_PROFILES}:
-            return {}
+    ours = {config / n for n in FASTDDS_PROFILES}
+    if any(environ.get(v) and pathlib.Path(environ[v]) not in ours for v in USER_PROFILE_ENVS):
+        return {}
     name = FASTDDS_PROFILES[0]
     if camera:
         try:

@@ -51,13 +51,6 @@ def driver_waits_with(execution: list[tuple], trajectories) -> bool:
     return last[1] == ExecutionState.STATE_WAITING_START and last[4] in trajectories
 
 
-def _prepare_report() -> None:
-    """Import the report's plotting (matplotlib, ~1 s of CPU) in the background while the weld
-    runs, so the report is written that much sooner after it."""
-    from weld_supervisor import report
-    threading.Thread(target=report.load_plotting, name='report-imports', daemon=True).start()
-
-
 class Supervisor:
     """Starts the children, runs the status loop, decides the exit code, stops everything."""
 
@@ -238,12 +231,20 @@ class Supervisor:
         if plan is None or not waits or now - self._stable_since < SETTLE_S:
             return
         monitor.request_start()
-        self.start_requested = True
-        self.started_at = time.time_ns() - 1
-        self.weld_seam = seam
-        _prepare_report()
+        self._weld_begins(seam, time.time_ns() - 1)
         print(f'\nweld_stack: seam stable over {seam.frames_used} frames; starting the weld',
               flush=True)
+
+    def _weld_begins(self, seam, started_at: int) -> None:
+        """The weld of this run starts (requested at, or seen executing at, started_at [ns]):
+        the run now ends with it. The report's plotting (matplotlib, ~1 s of CPU) is imported
+        in the background while it runs, so the report is written that much sooner after."""
+        self.start_requested = True
+        self.started_at = started_at
+        self.weld_seam = seam
+        from weld_supervisor import report
+        threading.Thread(target=report.load_plotting, name='report-imports',
+                         daemon=True).start()
 
     def _follow_start(self, monitor: Monitor) -> int | None:
         """A refused automatic start: EXIT_ABORTED once it is final, else None.
@@ -295,10 +296,7 @@ class Supervisor:
         if executing is None:
             return False
         monitor.image_wanted = True        # the report's picture
-        self.start_requested = True
-        self.started_at = executing[0] - 1
-        self.weld_seam = seam
-        _prepare_report()
+        self._weld_begins(seam, executing[0] - 1)
         print('\nweld_stack: the weld was started (/weld/start); the run ends with it',
               flush=True)
         return True
