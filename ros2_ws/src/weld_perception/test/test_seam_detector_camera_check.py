@@ -59,9 +59,14 @@ class Rig:
         raise AssertionError(f'no SeamPath for the frame stamped {sec}')
 
     def last_diag(self) -> DiagnosticStatus:
-        n = len(self.diags)
-        assert self.ctx.spin_until(lambda: len(self.diags) > n, 5.0)
-        return self.diags[-1].status[0]
+        """The first diagnostics made after now: one published earlier (before the last
+        frame was answered) may still arrive after it on a busy host."""
+        now = self.detector.get_clock().now().nanoseconds
+
+        def newer(m) -> bool:
+            return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec >= now
+        assert self.ctx.spin_until(lambda: any(newer(m) for m in self.diags), 5.0)
+        return next(m for m in self.diags if newer(m)).status[0]
 
     def close(self):
         self.ctx.executor.remove_node(self.detector)
