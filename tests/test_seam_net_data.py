@@ -30,10 +30,11 @@ def test_the_target_is_a_ridge_on_the_seam_in_input_pixels():
 def test_the_data_file_holds_the_detectors_input_and_a_target_per_scene(tmp_path):
     out = tmp_path / 'd.npz'
     assert data.main(['--out', str(out), '--seams', '2', '--negatives', '1',
-                      '--standard-frames', '1', '--jobs', '1']) == 0
+                      '--standard-frames', '1', '--wide-gaps', '1', '--jobs', '1']) == 0
     d = np.load(out)
     kinds = list(d['kinds'])
-    assert len(kinds) == 3 + 9 and kinds[-1] == 'standard_empty_table'
+    assert len(kinds) == 3 + 9 + 1 and kinds[-2] == 'standard_empty_table'
+    assert kinds[-1] == 'butt_wide' and d['t00012'].max() > 200   # after the standard frames
     for i in range(len(kinds)):
         x, t = d[f'x{i:05d}'], d[f't{i:05d}']
         assert x.dtype == np.float16 and t.shape == x.shape and max(x.shape) <= NET_SIDE
@@ -51,4 +52,7 @@ def test_the_hard_sets_seed_and_bad_counts_are_refused(tmp_path, capsys):
     assert exc.value.code == 2 and 'is the hard set' in capsys.readouterr().err
     with pytest.raises(SystemExit):
         data.main(['--out', str(tmp_path / 'x.npz'), '--seams', '0'])
+    with pytest.raises(SystemExit):
+        data.main(['--out', str(tmp_path / 'x.npz'), '--wide-gaps', '-1'])
+    assert '--wide-gaps -1' in capsys.readouterr().err
     assert not (tmp_path / 'x.npz').exists()

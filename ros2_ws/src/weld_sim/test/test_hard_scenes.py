@@ -140,6 +140,21 @@ def test_bad_specs_are_refused_with_the_value():
         hs.HardSpec(index=0, kind='butt', width=10, height=480)
     with pytest.raises(SceneError, match='-1'):
         hs.hard_set(-1, 4)
+    with pytest.raises(SceneError, match="wide gap needs a butt joint, not 'touching'"):
+        hs.HardSpec(index=0, kind='touching', width=640, height=480, wide_gap=True)
+
+
+def test_a_wide_gap_scene_is_the_same_draws_with_a_wider_gap():
+    """A wide-gap butt joint (the seam network's training only) draws its gap from 4-12 mm
+    and may show it up to WIDE_MAX_GAP_PX_AT_1280; its name says so; the same spec without
+    the flag is the hard set's scene, gap 0.3-3 mm."""
+    base = hs.HardSpec(index=3, kind='butt', width=640, height=480, seed=1014)
+    wide = dataclasses.replace(base, wide_gap=True)
+    narrow_frame, wide_frame = hs.render_hard(base), hs.render_hard(wide)
+    assert wide.name == 'hard_0003_butt_wide' and base.name == 'hard_0003_butt'
+    assert 0.3e-3 <= narrow_frame.gap_m <= 3.0e-3 and 4.0e-3 <= wide_frame.gap_m <= 12.0e-3
+    assert wide_frame.gap_px * 1280 / 640 <= hs.WIDE_MAX_GAP_PX_AT_1280
+    assert wide_frame.gap_px > narrow_frame.gap_px
 
 
 def test_command_line_writes_the_set_and_checks_it(tmp_path, capsys):

@@ -16,6 +16,8 @@ _GRID = 16                      # [px] undistortion grid step
 TABLE_RADIUS_M = 1.0            # [m] the table's extent around the scene
 FAR_M = 20.0                    # [m] distance of the far wall beyond it
 MAX_TEXTURE_M = 2.2             # [m] largest texture extent of one surface
+WIDE_GAP_M = (4.0e-3, 12.0e-3)  # [m] butt gap of a wide-gap scene: the gap a camera close to
+                                # the plates sees, without widening every other line
 
 
 # --------------------------------------------------------------------------------------------
@@ -287,7 +289,7 @@ def _plate_box(name: str, x0: float, x1: float, y0: float, y1: float, thick: flo
     ]
 
 
-def _build(rng, kind: str) -> _Scene:
+def _build(rng, kind: str, wide_gap: bool = False) -> _Scene:
     ang = rng.uniform(0, 2 * math.pi)
     d = np.array([math.cos(ang), math.sin(ang)])
     n = np.array([-d[1], d[0]])
@@ -303,7 +305,8 @@ def _build(rng, kind: str) -> _Scene:
     wa, wb = rng.uniform(0.04, 0.2), rng.uniform(0.04, 0.2)
     notes['partial'] = bool(partial)
     if kind in ('butt', 'touching'):
-        gap = rng.uniform(0.3e-3, 3.0e-3) if kind == 'butt' else 0.0
+        gap_range = WIDE_GAP_M if wide_gap else (0.3e-3, 3.0e-3)
+        gap = rng.uniform(*gap_range) if kind == 'butt' else 0.0
         mat_a = _steel_material(rng)
         same = rng.random() < 0.5
         mat_b = dict(mat_a, seed_offset=1) if same else _steel_material(rng)

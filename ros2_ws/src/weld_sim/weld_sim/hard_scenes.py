@@ -58,6 +58,7 @@ MIN_SEAM_FRAC = 0.2             # visible seam at least this fraction of the ima
 STRAIGHT_TOL_PX = 1.5           # [px at 1280 long side] the visible seam stays this straight
 MAX_GAP_PX_AT_1280 = 24.0       # [px at 1280 long side] widest gap in the image (a closer
                                 # camera is drawn again)
+WIDE_MAX_GAP_PX_AT_1280 = 64.0  # [px at 1280 long side] the same for a wide-gap scene
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,11 +72,17 @@ class HardSpec:
     seed: int = HARD_SET_SEED
     clean: bool = False         # the same scene and light without clutter, lens and sensor
                                 # effects (exposure 1, no noise, blur, JPEG): for tests
+    wide_gap: bool = False      # a butt gap of hard_scene_geometry.WIDE_GAP_M (4-12 mm), up to
+                                # WIDE_MAX_GAP_PX_AT_1280 in the image: the seam network's
+                                # training scenes only (the hard set has none)
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise SceneError(f'hard scene {self.index}: kind {self.kind!r} is not one of '
                              f'{KINDS}')
+        if self.wide_gap and self.kind != 'butt':
+            raise SceneError(f'hard scene {self.index}: a wide gap needs a butt joint, not '
+                             f'{self.kind!r}')
         if not (64 <= self.width <= 8192 and 64 <= self.height <= 8192):
             raise SceneError(f'hard scene {self.index}: size {self.width}x{self.height} px '
                              'outside 64..8192')
@@ -86,7 +93,7 @@ class HardSpec:
 
     @property
     def name(self) -> str:
-        return f'hard_{self.index:04d}_{self.kind}'
+        return f'hard_{self.index:04d}_{self.kind}{"_wide" if self.wide_gap else ""}'
 
 
 @dataclasses.dataclass
@@ -136,6 +143,13 @@ def hard_set(n_seams: int = N_SEAMS, n_negatives: int = N_NEGATIVES,
     return specs
 
 
+def wide_gap_set(n: int, seed: int) -> list[HardSpec]:
+    """n butt joints with a wide gap (HardSpec.wide_gap), each at the size hard_set(n, 0, seed)
+    draws for its index: scenes for training and fitting, never in the hard set."""
+    return [dataclasses.replace(spec, kind='butt', wide_gap=True)
+            for spec in hard_set(n, 0, seed=seed)]
+
+
 def _place_camera(rng, spec: HardSpec, scene: _Scene,
                   size: tuple[int, int]) -> tuple[CameraModel, float]:
     """A camera (at the render size) that sees the seam long and straight enough; later
@@ -159,7 +173,8 @@ def _place_camera(rng, spec: HardSpec, scene: _Scene,
             return cam, tilt
         cam_out = _scaled_camera(cam, spec.width, spec.height)
         seam = _visible_only_geometry(scene, cam_out)
-        wide = _gap_px(scene, cam_out) * 1280 / max(spec.width, spec.height) > MAX_GAP_PX_AT_1280
+        widest = WIDE_MAX_GAP_PX_AT_1280 if spec.wide_gap else MAX_GAP_PX_AT_1280
+        wide = _gap_px(scene, cam_out) * 1280 / max(spec.width, spec.height) > widest
         if len(seam) >= 2 and _seam_ok(seam, cam_out) and not wide:
             return cam, tilt
     raise SceneError(f'{spec.name}: no camera placement in 40 shows its seam')
@@ -174,7 +189,7 @@ def render_hard(spec: HardSpec) -> HardFrame:
     out_w, out_h = spec.width, spec.height
     scale = min(1.0, RENDER_MAX_SIDE / max(out_w, out_h))
     rw, rh = max(64, int(round(out_w * scale))), max(64, int(round(out_h * scale)))
-    scene = _build(rng, spec.kind)
+    scene = _build(rng, spec.kind, spec.wide_gap)
     table = _table(rng)
     cam, tilt = _place_camera(rng, spec, scene, (rw, rh))
     rays = _rays(cam)
