@@ -56,6 +56,7 @@ BOUNDARY_L2 = 3.0   # L2 penalty of the boundary model's fit (few right candidat
 NET_L2 = 1.0        # L2 penalty of the net search model's fit
 FIT_SEED = 1013     # the scenes every evidence model is fitted on (the hard set: 12, the
 FIT_SEAMS, FIT_NEGATIVES = 800, 160  # network's training scenes: 1012)
+FIT_WIDE_SEED, FIT_WIDE_GAPS = 1015, 120  # and butt joints with wide gaps (wide_gap_set)
 MAP_COMMENT = ('written by tools/env.sh python bench/perception.py --fit-confidence (or '
                '--fit-boundary: the boundary model only); refit after a detector change')
 CONFIDENCE_MAP = pathlib.Path(__file__).resolve().parent.parent / 'ros2_ws' / 'src' \
@@ -451,13 +452,15 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
 
 def fit_frames(cache: str, desc: str, skipped: list):
     """The scenes every evidence model is fitted on: photo-like scenes of seed FIT_SEED
-    (weld_sim.hard_scenes, FIT_SEAMS seams and FIT_NEGATIVES negatives; not the hard set the
-    bench scores, nor the network's training scenes), rendered or from cache, with a progress
-    bar. A scene no camera placement shows is skipped and appended to skipped."""
+    (weld_sim.hard_scenes, FIT_SEAMS seams and FIT_NEGATIVES negatives) and FIT_WIDE_GAPS butt
+    joints with wide gaps of seed FIT_WIDE_SEED (not the hard set the bench scores, nor the
+    network's training scenes), rendered or from cache, with a progress bar. A scene no camera
+    placement shows is skipped and appended to skipped."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
-    for spec in tqdm(hs.hard_set(FIT_SEAMS, FIT_NEGATIVES, seed=FIT_SEED), desc=desc,
-                     unit='image'):
+    specs = hs.hard_set(FIT_SEAMS, FIT_NEGATIVES, seed=FIT_SEED) \
+        + hs.wide_gap_set(FIT_WIDE_GAPS, FIT_WIDE_SEED)
+    for spec in tqdm(specs, desc=desc, unit='image'):
         try:
             yield hf.cached_render(spec, cache) if cache else hs.render_hard(spec)
         except SceneError:
@@ -466,8 +469,10 @@ def fit_frames(cache: str, desc: str, skipped: list):
 
 def fit_what(skipped: list) -> str:
     """What fitted_on says about the fitting scenes."""
+    wide = f' and {FIT_WIDE_GAPS} wide-gap butt joints of seed {FIT_WIDE_SEED}' \
+        if FIT_WIDE_GAPS else ''
     return (f'photo-like scenes of seed {FIT_SEED} ({FIT_SEAMS} seams, {FIT_NEGATIVES} '
-            f'negatives, {len(skipped)} of them not placeable; not the hard set)')
+            f'negatives{wide}, {len(skipped)} of them not placeable; not the hard set)')
 
 
 def fit_boundary(cache: str, evidence, net_evidence, l2: float = BOUNDARY_L2):

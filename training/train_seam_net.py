@@ -7,8 +7,9 @@ or test the stack; `make seam-net` makes it and runs both steps):
       --out ros2_ws/src/weld_perception/config/seam_net.onnx [--epochs 18] [--seed 7]
 
 The network (``SeamNet``): a small U-Net, three halvings, 3x3 convolutions with batch norm,
-one logit per pixel. Trained on random 128 x 128 crops (flipped and turned by multiples of
-90 deg) of the data file's inputs against its targets, weighted binary cross-entropy (a pixel
+the decoder back up to half resolution, one logit per pixel (enlarged x2 in the graph).
+Trained on random 128 x 128 crops (flipped and turned by multiples of 90 deg) of the data
+file's inputs against its targets, weighted binary cross-entropy (a pixel
 on the seam weighs 1 + POS_WEIGHT x its target); every tenth scene is held out and its loss
 printed each epoch. Seeded, 2 threads, deterministic algorithms: the same data,
 arguments and PyTorch version give the same weights. Writes the .onnx and a .json beside it
@@ -47,7 +48,10 @@ def block(c_in: int, c_out: int, dilation: int = 1) -> nn.Sequential:
 
 
 class SeamNet(nn.Module):
-    """U-Net: encoder CHANNELS at 1, 1/2, 1/4, 1/8 (the last dilated), decoder back up."""
+    """U-Net: encoder CHANNELS at 1, 1/2, 1/4, 1/8 (the last dilated), decoder back up to 1/2;
+    the logit there, enlarged x2 (bilinear) to the input's size. A decoder level at full
+    resolution (24 -> 8 channels at 320 x 256) was a third of the pass, and its map no better
+    on the hard set (training/README.md)."""
 
     def __init__(self, c=CHANNELS):
         super().__init__()
@@ -56,8 +60,8 @@ class SeamNet(nn.Module):
         self.pool = nn.MaxPool2d(2)
         self.up = nn.Upsample(scale_factor=2, mode='nearest')
         self.d2, self.d1 = block(c[3] + c[2], c[2]), block(c[2] + c[1], c[1])
-        self.d0 = block(c[1] + c[0], c[0])
-        self.head = nn.Conv2d(c[0], 1, 1)
+        self.head = nn.Conv2d(c[1], 1, 1)
+        self.enlarge = nn.Upsample(scale_factor=2, mode='bilinear', align_corners=False)
 
     def forward(self, x):
         x0 = self.e0(x)
@@ -66,8 +70,7 @@ class SeamNet(nn.Module):
         x3 = self.e3(self.pool(x2))
         y = self.d2(torch.cat([self.up(x3), x2], 1))
         y = self.d1(torch.cat([self.up(y), x1], 1))
-        y = self.d0(torch.cat([self.up(y), x0], 1))
-        return self.head(y)
+        return self.enlarge(self.head(y))
 
 
 def load(path: pathlib.Path) -> tuple[list[np.ndarray], list[np.ndarray], list[str]]:
@@ -181,6 +184,7 @@ def main(argv=None) -> int:
     info = {
         'what': 'weld seam probability per pixel (logit); weld_perception.seam_net',
         'net_side': NET_SIDE, 'pad_multiple': PAD_MULTIPLE, 'channels': list(CHANNELS),
+        'decoder': 'to 1/2 resolution, logit enlarged x2 (bilinear)',
         'weights': params, 'crop': CROP, 'pos_weight': POS_WEIGHT, 'batch': BATCH,
         'epochs': args.epochs, 'crops_per_scene': args.crops, 'lr': args.lr,
         'seed': args.seed, 'torch': torch.__version__,
