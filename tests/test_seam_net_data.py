@@ -2,6 +2,7 @@
 
 import importlib.util
 import pathlib
+import time
 
 import numpy as np
 import pytest
@@ -43,6 +44,19 @@ def test_the_data_file_holds_the_detectors_input_and_a_target_per_scene(tmp_path
     from weld_sim import hard_scenes as hs
     frame = hs.render_hard(hs.hard_set(2, 1, seed=data.TRAIN_SEED)[0])
     assert np.allclose(d['x00000'], net_input(frame.image)[0].astype(np.float16))
+
+
+def test_the_same_arguments_write_the_same_bytes(tmp_path):
+    args = ['--seams', '1', '--negatives', '0', '--standard-frames', '0', '--wide-gaps', '0',
+            '--jobs', '1']
+    first, second = tmp_path / 'a.npz', tmp_path / 'b.npz'
+    assert data.main(['--out', str(first), *args]) == 0
+    time.sleep(2.1)                       # an entry dated when written would differ
+    assert data.main(['--out', str(second), *args]) == 0
+    assert first.read_bytes() == second.read_bytes()
+    d = np.load(first)
+    assert list(d['kinds']) == ['butt'] and int(d['seed']) == data.TRAIN_SEED
+    assert d['x00000'].dtype == np.float16 and d['t00000'].max() > 200
 
 
 def test_the_hard_sets_seed_and_bad_counts_are_refused(tmp_path, capsys):
