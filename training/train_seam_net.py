@@ -9,10 +9,10 @@ or test the stack; `make seam-net` makes it and runs both steps):
 The network (``SeamNet``): a small U-Net, three halvings, 3x3 convolutions with batch norm,
 the decoder back up to half resolution, one logit per pixel (enlarged x2 in the graph).
 Trained on random 128 x 128 crops (flipped and turned by multiples of 90 deg) of the data
-file's inputs against its targets, weighted binary cross-entropy (a pixel
-on the seam weighs 1 + POS_WEIGHT x its target); every tenth scene is held out and its loss
-printed each epoch. Seeded, 2 threads, deterministic algorithms: the same data,
-arguments and PyTorch version give the same weights. Writes the .onnx and a .json beside it
+file's inputs against its targets, weighted binary cross-entropy (a pixel on the seam weighs
+1 + POS_WEIGHT x its target); every tenth scene is held out and its loss printed each epoch.
+Seeded, 2 threads, deterministic algorithms: the same data, arguments and PyTorch version
+give the same weights. Writes the .onnx and a .json beside it
 (what it was trained on, with what, the held-out loss) that weld_perception.seam_net checks.
 """
 
@@ -50,8 +50,8 @@ def block(c_in: int, c_out: int, dilation: int = 1) -> nn.Sequential:
 class SeamNet(nn.Module):
     """U-Net: encoder CHANNELS at 1, 1/2, 1/4, 1/8 (the last dilated), decoder back up to 1/2;
     the logit there, enlarged x2 (bilinear) to the input's size. A decoder level at full
-    resolution (24 -> 8 channels at 320 x 256) was a third of the pass, and its map no better
-    on the hard set (training/README.md)."""
+    resolution (24 -> 8 channels at 320 x 256) was a third of the forward pass
+    (training/README.md)."""
 
     def __init__(self, c=CHANNELS):
         super().__init__()
