@@ -6,8 +6,11 @@ full-resolution refinement) on a scene's first frame, then tracking (profiles al
 seam only; a full search again by itself when the seam is no longer confirmed). Per frame the
 detector, a full search on the same frame (cold) and the straight implementation of the paper's
 sequence (PaperPipeline) are timed (median of --repeat runs, wall clock and process CPU time,
-one OpenCV thread: one core; the full search once more with OpenCV's default threads, as the
-node runs it: cold_search_ms_median_node_threads), and scored against the exact ground truth on
+one OpenCV thread; the detector's full search runs the network on a thread of its own beside
+the gap and line searches (DetectorConfig.net_thread), so its wall clock is that of two cores
+and its CPU time one core's work; the same full search with the network after them, on one
+core: cold_search_ms_median_serial; once more with OpenCV's default threads, as the node runs
+it: cold_search_ms_median_node_threads), and scored against the exact ground truth on
 the plate in base_link (seam_metrics: centreline error across the joint, end-point error). Then
 every frame of the recorded bags in bags/ (JPEG) is scored the same way (bag_* keys), and both
 detectors are scored on the labelled real photographs in ../shared/real_seams beside the
@@ -30,6 +33,7 @@ Refits (written to weld_perception/config/confidence_map.yaml, then scored with)
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import pathlib
@@ -674,6 +678,11 @@ def main() -> None:
                                 net_evidence=net)
     else:
         detector = SeamDetector()
+    # the same detector with the network after the classical searches, not beside them on a
+    # second thread (net_thread): one core's work, the baseline of the full search's wall clock
+    serial = SeamDetector(dataclasses.replace(detector.config, net_thread=False),
+                          evidence=detector.evidence, boundary_evidence=detector.boundary_evidence,
+                          net=detector.net, net_evidence=detector.net_evidence)
     paper = PaperPipeline()
     rows = []
     jobs = [(spec, i) for spec in sr.standard_scenes() for i in range(args.frames)]
@@ -697,12 +706,14 @@ def main() -> None:
         cv2.setNumThreads(node_threads)
         _, t_node, _ = timed(lambda: detector.detect(frame.image), max(1, args.repeat // 2))
         cv2.setNumThreads(1)
+        _, t_serial, _ = timed(lambda: serial.detect(frame.image), max(1, args.repeat // 2))
         base, t_paper, c_paper = timed(lambda: paper.detect(frame.image),
                                        max(1, args.repeat // 2))
         row = dict(scene=spec.name, frame=index, flash=frame.flash, has_seam=frame.has_seam,
                    action=step.outcome,
                    ms=t_ours * 1e3, cpu_ms=c_ours * 1e3, cold_ms=cold[0] * 1e3,
                    cold_cpu_ms=cold[1] * 1e3, cold_node_ms=t_node * 1e3,
+                   cold_serial_ms=t_serial * 1e3,
                    paper_ms=t_paper * 1e3,
                    paper_cpu_ms=c_paper * 1e3, found=ours.found,
                    paper_found=base.found, reason=ours.reason)
@@ -741,6 +752,7 @@ def main() -> None:
     cold = [r['cold_ms'] for r in rows]
     cold_cpu = [r['cold_cpu_ms'] for r in rows]
     cold_node = [r['cold_node_ms'] for r in rows]
+    cold_serial = [r['cold_serial_ms'] for r in rows]
     paper_ms = [r['paper_ms'] for r in rows]
     paper_cpu = [r['paper_cpu_ms'] for r in rows]
     per_scene_max = {}
@@ -761,6 +773,8 @@ def main() -> None:
         'fps_cold_search': round(1e3 / statistics.median(cold), 1),
         'cold_search_ms_median_node_threads': round(statistics.median(cold_node), 3),
         'node_threads': node_threads,
+        'cold_search_ms_median_serial': round(statistics.median(cold_serial), 3),
+        'net_thread': detector.config.net_thread,
         'paper_ms_median': round(statistics.median(paper_ms), 3),
         'paper_cpu_ms_median': round(statistics.median(paper_cpu), 3),
         'ratio_vs_paper_pipeline': round(statistics.median(paper_ms) / statistics.median(ms),

@@ -17,6 +17,7 @@ seam_detector:
     min_evidence: 0.2           # [1] a seam with a lower P(right) is not reported
     net_search: true            # the seam network's map when the gap and line searches find nothing
     net_check: true             # the network checks their line; prefers its own longer, stronger one
+    net_thread: true            # with net_check: the network on a second thread beside them
     min_net_evidence: 0.6       # [1] a line of the network with a lower P(right) is not reported
     boundary_search: true       # touching plates and fillet corners when nothing else is found
     min_boundary_evidence: 0.5  # [1] a boundary with a lower P(right) is not reported

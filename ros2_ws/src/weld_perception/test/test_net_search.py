@@ -3,6 +3,7 @@
 import json
 import math
 import shutil
+import threading
 
 import cv2
 import numpy as np
@@ -157,6 +158,43 @@ def test_the_detector_runs_without_the_net_search_when_told():
     detector = SeamDetector(DetectorConfig(net_search=False))
     assert detector.net is None and detector.net_evidence is None
     assert SeamDetector().net is not None
+
+
+def test_the_network_on_its_own_thread_gives_the_same_map_and_answer_and_raises_its_error():
+    net = seam_net.load_seam_net()
+    image = _touching()[0]
+    cfg = DetectorConfig()
+    pending = net_search.MapOnThread(image, net, cfg)
+    alone = net_search.net_map(image, net, cfg)     # meanwhile: waits for the net's lock
+    beside = pending.result()
+    assert np.array_equal(beside.prob, alone.prob) and beside.factor == alone.factor
+    assert [(r.p0.tolist(), r.p1.tolist(), r.mean_p) for r in beside.ridges] == \
+        [(r.p0.tolist(), r.p1.tolist(), r.mean_p) for r in alone.ridges]
+
+    class Seen(MapNet):
+        """Records the thread it runs on."""
+
+        def probability(self, image):
+            self.thread = threading.current_thread().name
+            return super().probability(image)
+
+    seen = Seen(beside.prob, beside.factor)
+    answers = []
+    for threaded, thread in ((True, 'seam_net_forward'), (False, 'MainThread')):
+        detector = SeamDetector(DetectorConfig(net_thread=threaded), net=seen,
+                                net_evidence=_constant(0.7, 'n_mean_p'))
+        answers.append(detector.detect(image))
+        assert seen.thread == thread
+    assert answers[0].found and answers[0].detector == net_search.NAME, answers[0].reason
+    assert answers[0].reason == answers[1].reason
+    assert np.array_equal(answers[0].polyline_px, answers[1].polyline_px)
+
+    class Broken(MapNet):
+        def probability(self, image):
+            raise seam_net.SeamNetError('the forward pass failed')
+
+    with pytest.raises(seam_net.SeamNetError, match='the forward pass failed'):
+        net_search.MapOnThread(image, Broken(beside.prob, 4.0), cfg).result()
 
 
 def _touching(shift_px=0.0, seed=1):

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 
 import cv2
 import numpy as np
@@ -204,8 +205,40 @@ class NetMap:
 
 def net_map(image: np.ndarray, net: SeamNet, cfg) -> NetMap:
     """The network run once on an image (mono8 or bgr8), and the ridges of its map."""
-    prob, factor = net.probability(image)
+    return _with_ridges(*net.probability(image), cfg)
+
+
+def _with_ridges(prob: np.ndarray, factor: float, cfg) -> NetMap:
     return NetMap(prob, factor, ridges(prob, cfg.net_min_p, cfg.bridge_frac))
+
+
+class MapOnThread:
+    """``net_map`` of an image with the network's forward pass begun on a thread of its own,
+    so that it (cv2.dnn lets go of the GIL) runs on a second core beside the gap and line
+    searches instead of after them; ``result`` waits for it and finds the map's ridges (numpy
+    and Python: on the caller's thread, not contending for the GIL). The same map, bit for
+    bit, and the same CPU time; only the wall clock of a full search is shorter, where a
+    second core is free."""
+
+    def __init__(self, image: np.ndarray, net: SeamNet, cfg):
+        self._cfg = cfg
+        self._out: dict[str, object] = {}
+        self._thread = threading.Thread(target=self._run, args=(image, net),
+                                        name='seam_net_forward', daemon=True)
+        self._thread.start()
+
+    def _run(self, image: np.ndarray, net: SeamNet) -> None:
+        try:
+            self._out['prob'] = net.probability(image)
+        except BaseException as exc:    # raised again in the caller's thread (result)
+            self._out['error'] = exc
+
+    def result(self) -> NetMap:
+        """The map (the forward pass's exception, raised here, when it failed)."""
+        self._thread.join()
+        if 'error' in self._out:
+            raise self._out['error']
+        return _with_ridges(*self._out['prob'], self._cfg)
 
 
 def find_seams(image: np.ndarray, the_map: NetMap, cfg

@@ -24,8 +24,8 @@ _FILTER = {name: p.default for name, p in
 #: seam_detector parameters that are DetectorConfig fields of the same name.
 DETECTOR_FIELDS = ('polarity', 'max_gap_px', 'min_length_frac', 'min_contrast',
                    'coarse_contrast', 'station_step_px', 'coarse_size', 'min_evidence',
-                   'net_search', 'net_check', 'min_net_evidence', 'boundary_search',
-                   'min_boundary_evidence')
+                   'net_search', 'net_check', 'net_thread', 'min_net_evidence',
+                   'boundary_search', 'min_boundary_evidence')
 
 #: seam_detector parameter -> TrackerConfig field (seam tracking during the weld); the
 #: tracker's polarity and max_gap_px are the detector's parameters of those names.
@@ -96,6 +96,11 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
             'plate top edge), that line is reported when its P(right) is at least '
             'min_net_evidence, else no seam (about 30 ms more per search that finds a line; '
             'tracking a found seam runs no network)'),
+    boolean('net_thread', _DETECTOR['net_thread'],
+            'with net_check: the seam network runs on a thread of its own beside the gap and '
+            'line searches, so that a full search takes the two side by side on two cores '
+            '(the same answer; about 15 ms sooner per 1280x1024 search where a second core is '
+            'free, the same CPU time)'),
     double('min_net_evidence', _DETECTOR['min_net_evidence'], '1', 0.0, 1.0,
            "a line of the seam network whose P(right) (its evidence model in "
            "config/confidence_map.yaml) is lower is not reported"),

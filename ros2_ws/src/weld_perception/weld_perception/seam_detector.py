@@ -100,6 +100,8 @@ class DetectorConfig:
     net_search: bool = True           # try it at all (needs config/seam_net.onnx)
     net_check: bool = True            # the network checks the gap and line searches' answer
     # (net_search.check): a line it prefers replaces it, or no seam when that line is weak
+    net_thread: bool = True           # the network runs on a second thread beside the gap and
+    # line searches when net_check needs its map anyway (net_search.MapOnThread: the same map)
     net_min_p: float = 0.5            # [0..1] a map pixel with this P(joint) is on the seam
     min_net_evidence: float = 0.6     # [0..1] a ridge with a lower P(right) is not reported
 
@@ -162,13 +164,18 @@ class SeamDetector:
 
     def _search(self, image: np.ndarray) -> SeamResult:
         """The gap and line searches, verified and checked by the network; then the net
-        search; the boundary search when they all give nothing."""
+        search; the boundary search when they all give nothing. With net_check every search
+        runs the network, so with net_thread it starts first, on a thread of its own."""
+        pending = None
+        if self.net is not None and self.config.net_check and self.config.net_thread:
+            pending = net_search.MapOnThread(image, self.net, self.config)
         result = self._verified(image, self._detect_native(image))
-        the_map = None
+        the_map = None if pending is None else pending.result()
         if result.found:
             if not self.config.net_check or self.net is None:
                 return result
-            the_map = net_search.net_map(image, self.net, self.config)
+            if the_map is None:
+                the_map = net_search.net_map(image, self.net, self.config)
             checked = net_search.check(image, the_map, result, self.config)
             if checked.seen:
                 return self._checked(result, checked)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import pathlib
+import threading
 
 import cv2
 import numpy as np
@@ -77,10 +78,14 @@ def padded(x: np.ndarray) -> np.ndarray:
 
 @dataclasses.dataclass
 class SeamNet:
-    """The loaded network: ``probability(image)`` is its map of the joint."""
+    """The loaded network: ``probability(image)`` is its map of the joint. One forward pass at
+    a time: a cv2.dnn.Net run from two threads at once fails (net_search.MapOnThread runs it
+    beside the caller's thread)."""
 
     net: cv2.dnn.Net
     info: dict
+    _lock: threading.Lock = dataclasses.field(default_factory=threading.Lock, repr=False,
+                                              compare=False)
 
     def probability(self, image: np.ndarray) -> tuple[np.ndarray, float]:
         """P(the joint passes here) per pixel of net_input(image), and net_input's factor.
@@ -90,8 +95,9 @@ class SeamNet:
         x, factor = net_input(image)
         h, w = x.shape
         blob = padded(x)[None, None].astype(np.float32)
-        self.net.setInput(blob)
-        logits = self.net.forward()[0, 0, :h, :w]
+        with self._lock:
+            self.net.setInput(blob)
+            logits = self.net.forward()[0, 0, :h, :w]
         return (1.0 / (1.0 + np.exp(-logits))).astype(np.float32), factor
 
 
