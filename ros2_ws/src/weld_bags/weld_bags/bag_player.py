@@ -171,8 +171,12 @@ class BagPlayer(Node):
                 loops += 1
                 if not self.loop or self.published == 0:
                     break
-            self.get_logger().info(f'done: published {self.published} messages'
-                                   f'{f" in {loops} loops" if loops > 1 else ""}')
+            done = (f'published {self.published} messages'
+                    f'{f" in {loops} loops" if loops > 1 else ""}')
+            if self.context.ok():
+                self.get_logger().info(f'done: {done}')
+            else:   # stopped by a signal: the node's log would fail to reach /rosout
+                print(f'bag_player: stopped: {done}', file=sys.stderr, flush=True)
         except Exception as exc:                                   # report, never hang
             self.get_logger().error(f'playback failed: {type(exc).__name__}: {exc}')
         finally:

@@ -1,13 +1,16 @@
 """A small node for the run_node tests: a table, a parameter with choices, a cleanup hook.
 
     python sample_node.py [--fail-config] [--late-publish] [--late-error] [--bug]
-        [--ros-args ...]
+        [--sigint-in-callback] [--ros-args ...]
 
 --late-publish: a timer callback sends its own process SIGTERM, waits until the signal has shut
 the context down, and publishes then (what a callback that was already queued does).
 --late-error: the same, then raises the RuntimeError the EventsExecutor raised, once in about
 150 stops of a whole stack, while a signal shut the context down.
 --bug: a timer callback raises, with no signal.
+--sigint-in-callback: a timer callback sends its own process SIGINT and goes on working (Python
+code, where Python's default handler would raise KeyboardInterrupt) until the signal has shut
+the context down, then prints "callback finished".
 """
 
 import os
@@ -41,7 +44,7 @@ class SampleNode(Node):
     PARAMETERS = SAMPLE
 
     def __init__(self, fail: bool = False, late_publish: bool = False, late_error: bool = False,
-                 bug: bool = False, **kwargs):
+                 bug: bool = False, sigint_in_callback: bool = False, **kwargs):
         super().__init__('sample_node', **kwargs)
         self.values = declare_parameters(self, self.PARAMETERS)
         if fail:
@@ -51,6 +54,8 @@ class SampleNode(Node):
             self.create_timer(0.2, self._late_error if late_error else self._late_publish)
         if bug:
             self.create_timer(0.2, self._bug)
+        if sigint_in_callback:
+            self.create_timer(0.2, self._sigint_then_work)
         # Last: the signal tests stop the node once this is printed, and a signal inside the
         # constructor ends the process before run_node has a node to clean up.
         print(f'values {self.values}', flush=True)
@@ -69,6 +74,13 @@ class SampleNode(Node):
         self._signalled()
         raise RuntimeError("Unable to convert call argument '0' to Python object")
 
+    def _sigint_then_work(self) -> None:
+        os.kill(os.getpid(), signal.SIGINT)
+        deadline = time.monotonic() + 5.0
+        while self.context.ok() and time.monotonic() < deadline:
+            sum(range(1000))
+        print('callback finished', flush=True)
+
     def _bug(self) -> None:
         raise ZeroDivisionError('the sample divided by zero')
 
@@ -79,7 +91,8 @@ def cleanup(node: SampleNode) -> None:
 
 if __name__ == '__main__':
     flags = {'--fail-config': 'fail', '--late-publish': 'late_publish',
-             '--late-error': 'late_error', '--bug': 'bug'}
+             '--late-error': 'late_error', '--bug': 'bug',
+             '--sigint-in-callback': 'sigint_in_callback'}
     argv = [a for a in sys.argv if a not in flags]
     sys.exit(run_node(SampleNode, argv, node_kwargs={v: k in sys.argv for k, v in flags.items()},
                       fatal_errors=(ConfigError,), fatal_code=1, cleanup=cleanup))

@@ -12,6 +12,7 @@ finished, destroy the node, shut down; it returns the exit code (0 done, 2 refus
 from __future__ import annotations
 
 import gc
+import signal
 import sys
 import threading
 import time
@@ -130,6 +131,17 @@ def help_text(node_class: type, table: ParameterTable, usage_args: str = '') -> 
 
 
 _SPINNING_THREAD: int | None = None     # native id of run_node's executor thread
+_SIGINT = threading.Event()              # a SIGINT came (``_on_sigint``)
+
+
+def _on_sigint(signum, frame) -> None:
+    """Python's SIGINT handler while run_node runs. rclpy's own handler (in C, installed by
+    rclpy.init) shuts the context down, which ends the spin, and then calls this one. Python's
+    default would raise KeyboardInterrupt in whatever the main thread runs at that moment:
+    mostly a callback, which it cut off halfway and the executor logged as [FATAL] "Exception
+    in 'timers' callback" (in 130 of 1,509 stack runs here, most of them the driver's). This
+    one only notes the signal, so that one coming before rclpy.init stops the node too."""
+    _SIGINT.set()
 
 
 def new_executor():
@@ -212,7 +224,10 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
         return EXIT_OK
     fatal = tuple(fatal_errors)
     # rclpy.init installs SIGINT and SIGTERM handlers that shut the context down: spin then
-    # raises ExternalShutdownException and the finally below destroys the node.
+    # raises ExternalShutdownException and the finally below destroys the node. Before them,
+    # ours for SIGINT, which rclpy's calls: no KeyboardInterrupt inside a callback.
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _on_sigint)
     rclpy.init(args=argv)
     context = rclpy.get_default_context()
     node = None
@@ -231,7 +246,8 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
         _SPINNING_THREAD = threading.get_native_id()
         # Started by weld_stack.py: end when it is gone, should its SIGTERM not have come.
         parent = parent_watch.expected_parent()
-        while context.ok() and not (finished is not None and finished(node)):
+        while context.ok() and not _SIGINT.is_set() and \
+                not (finished is not None and finished(node)):
             if parent is not None and parent_watch.parent_gone(parent):
                 node.get_logger().error(f'the entry script (pid {parent}) is gone: '
                                         'shutting down')
