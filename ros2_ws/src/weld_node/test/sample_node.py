@@ -3,14 +3,13 @@
     python sample_node.py [--fail-config] [--late-publish] [--late-error] [--bug]
         [--sigint-in-callback] [--ros-args ...]
 
---late-publish: a timer callback sends its own process SIGTERM, waits until the signal has shut
-the context down, and publishes then (what a callback that was already queued does).
+--late-publish: a timer callback sends its own process SIGTERM, works on for 0.3 s and publishes
+then (what a callback that runs when the stop signal comes does).
 --late-error: the same, then raises the RuntimeError the EventsExecutor raised, once in about
 150 stops of a whole stack, while a signal shut the context down.
 --bug: a timer callback raises, with no signal.
---sigint-in-callback: a timer callback sends its own process SIGINT and goes on working (Python
-code, where Python's default handler would raise KeyboardInterrupt) until the signal has shut
-the context down, then prints "callback finished".
+--sigint-in-callback: as --late-publish with SIGINT (where Python's default handler raises
+KeyboardInterrupt), then prints "callback finished".
 """
 
 import os
@@ -60,11 +59,12 @@ class SampleNode(Node):
         # constructor ends the process before run_node has a node to clean up.
         print(f'values {self.values}', flush=True)
 
-    def _signalled(self) -> None:
-        os.kill(os.getpid(), signal.SIGTERM)
-        deadline = time.monotonic() + 5.0
-        while self.context.ok() and time.monotonic() < deadline:
-            time.sleep(0.01)
+    def _signalled(self, sig=signal.SIGTERM) -> None:
+        """Sends this process sig, then works on (Python code) for 0.3 s."""
+        os.kill(os.getpid(), sig)
+        deadline = time.monotonic() + 0.3
+        while time.monotonic() < deadline:
+            sum(range(1000))
 
     def _late_publish(self) -> None:
         self._signalled()
@@ -75,10 +75,8 @@ class SampleNode(Node):
         raise RuntimeError("Unable to convert call argument '0' to Python object")
 
     def _sigint_then_work(self) -> None:
-        os.kill(os.getpid(), signal.SIGINT)
-        deadline = time.monotonic() + 5.0
-        while self.context.ok() and time.monotonic() < deadline:
-            sum(range(1000))
+        self._signalled(signal.SIGINT)
+        self.pub.publish(Empty())
         print('callback finished', flush=True)
 
     def _bug(self) -> None:

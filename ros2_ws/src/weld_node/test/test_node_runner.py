@@ -121,13 +121,15 @@ def test_a_signal_ends_the_node_cleanly(sig, tmp_path):
 
 
 def test_a_callback_that_publishes_after_the_stop_signal_is_not_a_failure():
-    """The EventsExecutor still runs a callback that was queued when a signal shut the context
-    down; its publish then fails ("context is invalid"). That is an ordinary stop (exit 0, no
-    traceback), not a bug of the node (before: exit 1 with a traceback, once in 12 stops of a
-    node that published every 0.5 ms; this node makes it happen every time)."""
+    """A callback that runs when the stop signal comes finishes, and its publish goes out:
+    the context is shut down only after the node's cleanup (rclpy's handlers shut it down at
+    once: the publish failed, "context is invalid", logged [FATAL] by the executor; in 20 of
+    30 stops of a node that publishes every 2 ms)."""
     out = run('--late-publish')
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'Traceback' not in out.stderr and 'cleanup ran' in out.stdout, out.stderr
+    assert 'Exception in' not in out.stdout + out.stderr, out.stdout + out.stderr
+    assert 'Failed to publish' not in out.stdout + out.stderr, out.stdout + out.stderr
 
 
 def test_an_executor_error_during_a_stop_is_one_line_and_the_stop_goes_on():
@@ -151,6 +153,7 @@ def test_a_sigint_while_a_callback_runs_lets_it_finish_and_stops_the_node():
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'callback finished' in out.stdout and 'cleanup ran' in out.stdout, out.stdout
     assert 'Exception in' not in out.stdout + out.stderr, out.stdout + out.stderr
+    assert 'Failed to publish' not in out.stdout + out.stderr, out.stdout + out.stderr
     assert 'KeyboardInterrupt' not in out.stderr, out.stderr
 
 

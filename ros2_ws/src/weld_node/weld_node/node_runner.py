@@ -27,6 +27,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
 from weld_node import parent_watch
 from weld_node.parameters import ParameterSpec, ParameterTable, is_builtin
@@ -131,17 +132,20 @@ def help_text(node_class: type, table: ParameterTable, usage_args: str = '') -> 
 
 
 _SPINNING_THREAD: int | None = None     # native id of run_node's executor thread
-_SIGINT = threading.Event()              # a SIGINT came (``_on_sigint``)
+_STOP_SIGNAL = threading.Event()         # a SIGINT or SIGTERM came (``_on_stop_signal``)
 
 
-def _on_sigint(signum, frame) -> None:
-    """Python's SIGINT handler while run_node runs. rclpy's own handler (in C, installed by
-    rclpy.init) shuts the context down, which ends the spin, and then calls this one. Python's
-    default would raise KeyboardInterrupt in whatever the main thread runs at that moment:
-    mostly a callback, which it cut off halfway and the executor logged as [FATAL] "Exception
-    in 'timers' callback" (in 130 of 1,509 stack runs here, most of them the driver's). This
-    one only notes the signal, so that one coming before rclpy.init stops the node too."""
-    _SIGINT.set()
+def _on_stop_signal(signum, frame) -> None:
+    """run_node's handler of SIGINT and SIGTERM: it notes the signal, and the spin loop ends
+    between two callbacks; the node's cleanup runs, and the context is shut down after it.
+
+    rclpy's own handlers shut the context down the moment the signal came, in the middle of
+    whatever callback ran: its next publish failed ("publisher's context is invalid"), and
+    Python's SIGINT handler, which rclpy's calls, raised KeyboardInterrupt in it. Either way
+    the callback was cut off halfway and the executor logged [FATAL] "Exception in 'timers'
+    callback" (in 130 of 1,509 stack runs here, most of them the driver's), and the cleanup
+    ran with a dead context: what it logged failed to reach /rosout."""
+    _STOP_SIGNAL.set()
 
 
 def new_executor():
@@ -163,14 +167,14 @@ SHUTDOWN_GRACE_S = 0.5   # [s] how long an error is given to turn out to be a st
 
 def _failure_code(name: str, exc: Exception, context, grace: float = SHUTDOWN_GRACE_S) -> int:
     """The exit code for an error raised out of the spin, printed: EXIT_FAILED with its
-    traceback (a bug), unless a signal shut the context down (waited for up to grace [s]:
-    rclpy's signal handler shuts the context down beside the executor, which may raise
-    first). Then it is the end of a stop, EXIT_OK: silent when a callback queued before the
-    signal published into the gone context, one line for the EventsExecutor's own errors (once
-    in about 150 stops of a whole stack: "Unable to convert call argument '0' to Python
-    object")."""
+    traceback (a bug), unless a stop signal came (``_on_stop_signal``) or the context was shut
+    down (waited for up to grace [s]: rclpy's handlers, where they run, shut it down beside the
+    executor, which may raise first). Then it is the end of a stop, EXIT_OK: silent when a
+    callback published into a gone context, one line for other errors (the EventsExecutor's
+    own, once in about 150 stops of a whole stack with rclpy's handlers: "Unable to convert
+    call argument '0' to Python object")."""
     deadline = time.monotonic() + grace
-    while context.ok():
+    while context.ok() and not _STOP_SIGNAL.is_set():
         if time.monotonic() >= deadline:
             traceback.print_exception(exc)
             return EXIT_FAILED
@@ -223,12 +227,16 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
               (sys.modules[node_class.__module__].__doc__ or '').strip())
         return EXIT_OK
     fatal = tuple(fatal_errors)
-    # rclpy.init installs SIGINT and SIGTERM handlers that shut the context down: spin then
-    # raises ExternalShutdownException and the finally below destroys the node. Before them,
-    # ours for SIGINT, which rclpy's calls: no KeyboardInterrupt inside a callback.
+    # SIGINT and SIGTERM end the loop below between two callbacks (_on_stop_signal), not
+    # rclpy's handlers, which would shut the context down in the middle of one; the finally
+    # below cleans up, destroys the node and then shuts the context down. (Off the main thread
+    # Python takes no signal handler: rclpy's then.)
+    options = None
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, _on_sigint)
-    rclpy.init(args=argv)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, _on_stop_signal)
+        options = SignalHandlerOptions.NO
+    rclpy.init(args=argv, signal_handler_options=options)
     context = rclpy.get_default_context()
     node = None
     executor = None
@@ -246,7 +254,7 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
         _SPINNING_THREAD = threading.get_native_id()
         # Started by weld_stack.py: end when it is gone, should its SIGTERM not have come.
         parent = parent_watch.expected_parent()
-        while context.ok() and not _SIGINT.is_set() and \
+        while context.ok() and not _STOP_SIGNAL.is_set() and \
                 not (finished is not None and finished(node)):
             if parent is not None and parent_watch.parent_gone(parent):
                 node.get_logger().error(f'the entry script (pid {parent}) is gone: '
