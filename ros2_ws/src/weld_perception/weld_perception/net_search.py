@@ -95,16 +95,16 @@ def verify(prob: np.ndarray, point: np.ndarray, direction: np.ndarray, min_p: fl
            max_break: int) -> Ridge | None:
     """The ridge along the line (point, direction), refitted twice on its own centroids."""
     h, w = prob.shape
-    ridge = None
+    last = None         # what the last refit measured: its Ridge is made once, at the end
     for _ in range(3):
         seg = clip_to_image(point, direction, w, h, 1.0)
         if seg is None:
-            return ridge
+            break
         stations, peak, centres, width = _profiles(prob, seg[0], seg[1])
         on = peak >= min_p
         run = longest_run(on, max_break)
         if run is None or run[1] - run[0] < 3:
-            return ridge
+            break
         sel = np.arange(run[0], run[1] + 1)
         good = sel[on[sel]]
         vx, vy, x0, y0 = cv2.fitLine(centres[good].astype(np.float32), cv2.DIST_HUBER, 0,
@@ -113,14 +113,21 @@ def verify(prob: np.ndarray, point: np.ndarray, direction: np.ndarray, min_p: fl
         if new_dir @ direction < 0:
             new_dir = -new_dir
         origin = np.array([x0, y0], float)
-        t = (centres[good] - origin) @ new_dir
-        resid = (centres[good] - origin) @ np.array([-new_dir[1], new_dir[0]])
-        ridge = Ridge(p0=origin + t.min() * new_dir, p1=origin + t.max() * new_dir,
-                      mean_p=float(peak[sel].mean()), frac=float(on[sel].mean()),
-                      rms=float(np.sqrt(np.mean(resid ** 2))),
-                      width=float(np.median(width[good])))
+        last = (origin, new_dir, centres[good], peak[sel], on[sel], width[good])
         point, direction = origin, new_dir
-    return ridge
+    return None if last is None else _ridge_of(*last)
+
+
+def _ridge_of(origin: np.ndarray, direction: np.ndarray, centres: np.ndarray,
+              peak: np.ndarray, on: np.ndarray, width: np.ndarray) -> Ridge:
+    """The Ridge of a refit: its line (origin, direction) from the first to the last of the
+    centres of the run's stations on, their RMS distance from it and median width; the mean
+    of the largest P across and the fraction on over all the run's stations."""
+    t = (centres - origin) @ direction
+    resid = (centres - origin) @ np.array([-direction[1], direction[0]])
+    return Ridge(p0=origin + t.min() * direction, p1=origin + t.max() * direction,
+                 mean_p=float(peak.mean()), frac=float(on.mean()),
+                 rms=float(np.sqrt(np.mean(resid ** 2))), width=float(np.median(width)))
 
 
 def ridges(prob: np.ndarray, min_p: float, bridge_frac: float) -> list[Ridge]:
