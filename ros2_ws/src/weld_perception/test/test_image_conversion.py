@@ -6,8 +6,8 @@ from sensor_msgs.msg import CompressedImage, Image
 
 from weld_perception.errors import ImageConversionError
 from weld_perception.image_conversion import (compressed_to_array, fill_compressed_msg,
-                                              fill_image_msg, image_to_array, to_bgr8,
-                                              to_mono8)
+                                              fill_image_msg, image_to_array, to_8bit,
+                                              to_bgr8, to_mono8)
 
 RNG = np.random.default_rng(3)
 
@@ -46,8 +46,22 @@ def test_colour_conversions():
     rgb = bgr[:, :, ::-1].copy()
     assert np.array_equal(to_bgr8(rgb, 'rgb8'), bgr)
     assert to_mono8(bgr, 'bgr8').shape == (8, 9)
-    assert np.array_equal(to_mono8(np.full((2, 2), 0x1234, np.uint16), 'mono16'),
-                          np.full((2, 2), 0x12, np.uint8))
+    assert np.array_equal(to_mono8(np.full((2, 2), 0xF234, np.uint16), 'mono16'),
+                          np.full((2, 2), 0xF2, np.uint8))
+
+
+def test_16_bit_pixels_keep_their_contrast_whatever_bits_the_camera_fills():
+    scene = RNG.integers(0, 256, (6, 7)).astype(np.uint16)
+    scene[0, 0] = 255                                   # the brightest pixel: full scale
+    for bits in (16, 12, 10, 8):
+        pixels = scene << (bits - 8) | RNG.integers(0, 1 << (bits - 8), scene.shape,
+                                                    dtype=np.uint16)
+        assert np.array_equal(to_8bit(pixels), scene.astype(np.uint8)), bits
+        assert np.array_equal(to_mono8(pixels, 'mono16'), scene.astype(np.uint8))
+    colour = RNG.integers(0, 256, (4, 5, 3), dtype=np.uint8)
+    assert to_8bit(colour) is colour
+    with pytest.raises(ImageConversionError, match='pixel type float32'):
+        to_8bit(np.zeros((4, 4), np.float32))
 
 
 @pytest.mark.parametrize('fields, match', [

@@ -11,7 +11,7 @@ import pytest
 
 from weld_sim import scene_renderer as sr
 from weld_perception.camera_model import load_camera_model, save_calibration
-from weld_perception.seam_cli import main
+from weld_perception.seam_cli import main, read_image
 
 
 def plates_image(h=480, w=640):
@@ -100,6 +100,17 @@ def test_jpeg_exif_orientation_is_honoured(tmp_path, capsys):
     record = json.loads(out)
     assert (record['width'], record['height']) == (480, 640)     # shown upright
     assert record['found'] and record['orientation'] == 'vertical', record
+
+
+def test_a_12_bit_camera_png_is_read_with_its_contrast(tmp_path, capsys):
+    """Mono12 data in 16-bit pixels (values up to 4095): divided by 256 it was a black image
+    of 16 grey levels (and the seam in a real photo so stored was lost)."""
+    image = plates_image()
+    path = tmp_path / 'mono12.png'
+    cv2.imwrite(str(path), image.astype(np.uint16) * 16)
+    assert np.array_equal(read_image(str(path)), cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+    code, out, _ = run(capsys, 'detect', str(path), '--json')
+    assert code == 0 and json.loads(out)['found'], out
 
 
 def test_human_readable_output_and_paper_baseline(tmp_path, capsys):

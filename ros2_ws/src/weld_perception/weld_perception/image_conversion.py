@@ -89,11 +89,11 @@ def to_bgr8(pixels: np.ndarray, encoding: str) -> np.ndarray:
 
 
 def to_mono8(pixels: np.ndarray, encoding: str) -> np.ndarray:
-    """A (H, W) uint8 array from an array in ``encoding``; 16-bit images are scaled by 1/256."""
+    """A (H, W) uint8 array from an array in ``encoding``; 16-bit images by ``to_8bit``."""
     if encoding in ('mono8', '8UC1'):
         return pixels
     if encoding in ('mono16', '16UC1'):
-        return (pixels >> 8).astype(np.uint8)
+        return to_8bit(pixels)
     if encoding in _TO_GRAY:
         return cv2.cvtColor(pixels, _TO_GRAY[encoding])
     raise ImageConversionError(f'unsupported encoding {encoding!r}')
@@ -162,3 +162,20 @@ def fill_compressed_msg(msg, pixels: np.ndarray, fmt: str = 'jpeg', quality: int
     data.frombytes(encoded.data)
     msg.data = data
     return msg
+
+
+def to_8bit(pixels: np.ndarray) -> np.ndarray:
+    """uint8 pixels from uint8 (as they are) or uint16 ones, any channels. 16-bit pixels are
+    shifted right by the bits the brightest one needs, less 8: true 16-bit data is divided by
+    256, and 10- or 12-bit data in 16-bit pixels (a mono12 camera, its PNGs) by 4 or 16, not by
+    256 into a black image of 16 grey levels.
+
+    :raises ImageConversionError: another pixel type (float, 32-bit), named
+    """
+    if pixels.dtype == np.uint8:
+        return pixels
+    if pixels.dtype != np.uint16:
+        raise ImageConversionError(f'unsupported pixel type {pixels.dtype} (8- or 16-bit '
+                                   'unsigned integers only)')
+    shift = max(0, int(pixels.max()).bit_length() - 8)
+    return (pixels >> shift).astype(np.uint8)

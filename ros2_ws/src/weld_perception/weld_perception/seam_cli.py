@@ -30,7 +30,8 @@ from weld_perception.calibration import (calibrate_checkerboard, calibration_rep
                                          rectangle_scale, write_camera_info)
 from weld_perception.camera_model import (CameraModel, CameraModelError, load_calibration,
                                           load_camera_model, save_calibration)
-from weld_perception.errors import PerceptionError
+from weld_perception.errors import ImageConversionError, PerceptionError
+from weld_perception.image_conversion import to_8bit
 from weld_perception.overlay import draw_overlay
 from weld_perception.paper_pipeline import PaperPipeline
 from weld_perception.seam_detector import DetectorConfig, SeamDetector, seam_in_base
@@ -58,8 +59,9 @@ def incomplete_image(data: bytes) -> str:
 
 
 def read_image(path: str) -> np.ndarray:
-    """A bgr8 image from a file, EXIF orientation applied; PerceptionError when unreadable,
-    truncated or corrupt."""
+    """A bgr8 image from a file, EXIF orientation applied, 16-bit pixels to 8 by their bit
+    depth (image_conversion.to_8bit); PerceptionError when unreadable, truncated, corrupt or
+    of another pixel type."""
     try:
         data = pathlib.Path(path).read_bytes()
     except OSError as exc:
@@ -67,11 +69,15 @@ def read_image(path: str) -> np.ndarray:
     problem = incomplete_image(data)
     if problem:
         raise PerceptionError(f'{path}: {problem}')
-    image = cv2.imread(path, cv2.IMREAD_COLOR)       # honours EXIF orientation by default
+    # honours EXIF orientation (IMREAD_UNCHANGED would not); ANYDEPTH: 16-bit stays 16-bit
+    image = cv2.imread(path, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)
     if image is None:
         raise PerceptionError(f'{path}: cannot decode the image (corrupt, or not a format '
                               'OpenCV reads)')
-    return image
+    try:
+        return to_8bit(image)
+    except ImageConversionError as exc:
+        raise PerceptionError(f'{path}: {exc}') from None
 
 
 def _overlay_path(pattern: str, image_path: str, count: int) -> pathlib.Path:
@@ -272,9 +278,14 @@ def read_images(paths: list[str], progress: bool) -> list[np.ndarray]:
         if not os.path.isfile(path):
             bad.append(f'{path} (no such file)')
             continue
-        image = cv2.imread(path, cv2.IMREAD_COLOR)
+        image = cv2.imread(path, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)
         if image is None:
             bad.append(f'{path} (not an image OpenCV reads)')
+        else:
+            try:
+                image = to_8bit(image)
+            except ImageConversionError as exc:
+                bad.append(f'{path} ({exc})')
         images.append(image)
     if bad:
         raise PerceptionError(f'cannot read {len(bad)} of {len(paths)} images: '
