@@ -1,7 +1,7 @@
 """A small node for the run_node tests: a table, a parameter with choices, a cleanup hook.
 
     python sample_node.py [--fail-config] [--late-publish] [--late-error] [--bug]
-        [--sigint-in-callback] [--ros-args ...]
+        [--sigint-in-callback] [--slow-start] [--ros-args ...]
 
 --late-publish: a timer callback sends its own process SIGTERM, works on for 0.3 s and publishes
 then (what a callback that runs when the stop signal comes does).
@@ -10,6 +10,7 @@ then (what a callback that runs when the stop signal comes does).
 --bug: a timer callback raises, with no signal.
 --sigint-in-callback: as --late-publish with SIGINT (where Python's default handler raises
 KeyboardInterrupt), then prints "callback finished".
+--slow-start: the constructor prints "starting" and then takes 30 s.
 """
 
 import os
@@ -43,8 +44,12 @@ class SampleNode(Node):
     PARAMETERS = SAMPLE
 
     def __init__(self, fail: bool = False, late_publish: bool = False, late_error: bool = False,
-                 bug: bool = False, sigint_in_callback: bool = False, **kwargs):
+                 bug: bool = False, sigint_in_callback: bool = False,
+                 slow_start: bool = False, **kwargs):
         super().__init__('sample_node', **kwargs)
+        if slow_start:
+            print('starting', flush=True)
+            time.sleep(30.0)
         self.values = declare_parameters(self, self.PARAMETERS)
         if fail:
             raise ConfigError('the sample is configured to fail')
@@ -90,7 +95,7 @@ def cleanup(node: SampleNode) -> None:
 if __name__ == '__main__':
     flags = {'--fail-config': 'fail', '--late-publish': 'late_publish',
              '--late-error': 'late_error', '--bug': 'bug',
-             '--sigint-in-callback': 'sigint_in_callback'}
+             '--sigint-in-callback': 'sigint_in_callback', '--slow-start': 'slow_start'}
     argv = [a for a in sys.argv if a not in flags]
     sys.exit(run_node(SampleNode, argv, node_kwargs={v: k in sys.argv for k, v in flags.items()},
                       fatal_errors=(ConfigError,), fatal_code=1, cleanup=cleanup))

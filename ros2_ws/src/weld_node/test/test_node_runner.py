@@ -157,6 +157,28 @@ def test_a_sigint_while_a_callback_runs_lets_it_finish_and_stops_the_node():
     assert 'KeyboardInterrupt' not in out.stderr, out.stderr
 
 
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_node_is_built_abandons_the_start_at_once(sig, tmp_path):
+    log = tmp_path / 'out.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([sys.executable, str(SAMPLE), '--slow-start'], stdout=out,
+                                stderr=subprocess.STDOUT)
+        try:
+            deadline = time.monotonic() + 60.0
+            while 'starting' not in log.read_text() and time.monotonic() < deadline:
+                assert proc.poll() is None, log.read_text()
+                time.sleep(0.1)
+            proc.send_signal(sig)
+            # the constructor takes 30 s: the start is abandoned, not waited for
+            assert proc.wait(20.0) == 0, log.read_text()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    text = log.read_text()
+    assert 'values' not in text and 'cleanup ran' not in text and 'Traceback' not in text, text
+
+
 def test_an_error_in_a_callback_without_a_stop_is_a_bug_with_its_traceback():
     out = run('--bug')
     assert out.returncode == 1, out.stdout + out.stderr

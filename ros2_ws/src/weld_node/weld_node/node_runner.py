@@ -133,6 +133,7 @@ def help_text(node_class: type, table: ParameterTable, usage_args: str = '') -> 
 
 _SPINNING_THREAD: int | None = None     # native id of run_node's executor thread
 _STOP_SIGNAL = threading.Event()         # a SIGINT or SIGTERM came (``_on_stop_signal``)
+_STARTING = threading.Event()            # the node is being built: nothing to clean up yet
 
 
 def _on_stop_signal(signum, frame) -> None:
@@ -144,8 +145,14 @@ def _on_stop_signal(signum, frame) -> None:
     Python's SIGINT handler, which rclpy's calls, raised KeyboardInterrupt in it. Either way
     the callback was cut off halfway and the executor logged [FATAL] "Exception in 'timers'
     callback" (in 130 of 1,509 stack runs here, most of them the driver's), and the cleanup
-    ran with a dead context: what it logged failed to reach /rosout."""
+    ran with a dead context: what it logged failed to reach /rosout.
+
+    While the node is being built (a model loading, a port opening), the signal abandons the
+    start at once (KeyboardInterrupt, as Python's default): there is nothing to clean up yet,
+    and the constructor may take long."""
     _STOP_SIGNAL.set()
+    if _STARTING.is_set():
+        raise KeyboardInterrupt
 
 
 def new_executor():
@@ -243,7 +250,11 @@ def run_node(node_class: Callable[..., Node], argv: list[str] | None = None, *,
     failure: Exception | None = None
     code = EXIT_OK
     try:
-        node = node_class(**(node_kwargs or {}))
+        _STARTING.set()
+        try:
+            node = node_class(**(node_kwargs or {}))
+        finally:
+            _STARTING.clear()
         executor = new_executor()
         executor.add_node(node)
         # Everything made so far (modules, tables, the node) lives as long as the process:
