@@ -97,25 +97,30 @@ def test_refused_settings_exit_2_naming_the_parameter():
     assert 'cleanup ran' not in out.stdout     # the node never existed: nothing to clean up
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_ends_the_node_cleanly(sig, tmp_path):
-    log = tmp_path / 'out.log'
+def signalled(log: pathlib.Path, args: list[str], ready: str, sig: int, wait: float) -> str:
+    """Run the sample node with args, send it sig once it has printed ready, and return its
+    output; it must exit 0 within wait [s]."""
     with open(log, 'w') as out:
-        proc = subprocess.Popen([sys.executable, str(SAMPLE), '--ros-args', '-p', 'dwell:=2',
-                                 '-p', 'speed:=0.01', '-p', 'travel_sped:=1.0'],
-                                stdout=out, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen([sys.executable, str(SAMPLE), *args], stdout=out,
+                                stderr=subprocess.STDOUT)
         try:
             deadline = time.monotonic() + 60.0
-            while 'values' not in log.read_text() and time.monotonic() < deadline:
+            while ready not in log.read_text() and time.monotonic() < deadline:
                 assert proc.poll() is None, log.read_text()
                 time.sleep(0.1)
             proc.send_signal(sig)
-            assert proc.wait(30.0) == 0, log.read_text()
+            assert proc.wait(wait) == 0, log.read_text()
         finally:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
-    text = log.read_text()
+    return log.read_text()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_the_node_cleanly(sig, tmp_path):
+    text = signalled(tmp_path / 'out.log', ['--ros-args', '-p', 'dwell:=2', '-p', 'speed:=0.01',
+                                            '-p', 'travel_sped:=1.0'], 'values', sig, 30.0)
     assert "'speed': 0.01" in text and "'dwell': 2.0" in text and 'cleanup ran' in text
     assert "ignoring parameters this node does not have: 'travel_sped'" in text
 
@@ -159,23 +164,8 @@ def test_a_sigint_while_a_callback_runs_lets_it_finish_and_stops_the_node():
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_while_the_node_is_built_abandons_the_start_at_once(sig, tmp_path):
-    log = tmp_path / 'out.log'
-    with open(log, 'w') as out:
-        proc = subprocess.Popen([sys.executable, str(SAMPLE), '--slow-start'], stdout=out,
-                                stderr=subprocess.STDOUT)
-        try:
-            deadline = time.monotonic() + 60.0
-            while 'starting' not in log.read_text() and time.monotonic() < deadline:
-                assert proc.poll() is None, log.read_text()
-                time.sleep(0.1)
-            proc.send_signal(sig)
-            # the constructor takes 30 s: the start is abandoned, not waited for
-            assert proc.wait(20.0) == 0, log.read_text()
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-    text = log.read_text()
+    # the constructor takes 30 s: the start is abandoned, not waited for
+    text = signalled(tmp_path / 'out.log', ['--slow-start'], 'starting', sig, 20.0)
     assert 'values' not in text and 'cleanup ran' not in text and 'Traceback' not in text, text
 
 

@@ -224,8 +224,8 @@ class MapOnThread:
     so that it (cv2.dnn lets go of the GIL) runs on a second core beside the gap and line
     searches instead of after them; ``result`` waits for it and finds the map's ridges (numpy
     and Python: on the caller's thread, not contending for the GIL). The same map, bit for
-    bit, and the same CPU time; only the wall clock of a full search is shorter, where a
-    second core is free."""
+    bit; the wall clock of a full search is shorter where a second core is free, its CPU time
+    somewhat longer (the two threads slow each other down)."""
 
     def __init__(self, image: np.ndarray, net: SeamNet, cfg):
         self._cfg = cfg

@@ -99,8 +99,8 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
     boolean('net_thread', _DETECTOR['net_thread'],
             'with net_check: the seam network runs on a thread of its own beside the gap and '
             'line searches, so that a full search takes the two side by side on two cores '
-            '(the same answer; about 15 ms sooner per 1280x1024 search where a second core is '
-            'free, the same CPU time)'),
+            '(the same answer; about 8 ms sooner per 1280x1024 search where a second core is '
+            'free, about 12 ms more CPU)'),
     double('min_net_evidence', _DETECTOR['min_net_evidence'], '1', 0.0, 1.0,
            "a line of the seam network whose P(right) (its evidence model in "
            "config/confidence_map.yaml) is lower is not reported"),

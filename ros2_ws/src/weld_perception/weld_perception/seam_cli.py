@@ -58,6 +58,17 @@ def incomplete_image(data: bytes) -> str:
     return ''
 
 
+def _imread_8bit(path: str) -> np.ndarray | None:
+    """cv2.imread as bgr8 with EXIF orientation applied (IMREAD_UNCHANGED would not apply it),
+    16-bit pixels to 8 by their bit depth (image_conversion.to_8bit); None when OpenCV cannot
+    decode the file.
+
+    :raises ImageConversionError: another pixel type
+    """
+    image = cv2.imread(path, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)   # 16-bit stays 16-bit
+    return None if image is None else to_8bit(image)
+
+
 def read_image(path: str) -> np.ndarray:
     """A bgr8 image from a file, EXIF orientation applied, 16-bit pixels to 8 by their bit
     depth (image_conversion.to_8bit); PerceptionError when unreadable, truncated, corrupt or
@@ -69,15 +80,14 @@ def read_image(path: str) -> np.ndarray:
     problem = incomplete_image(data)
     if problem:
         raise PerceptionError(f'{path}: {problem}')
-    # honours EXIF orientation (IMREAD_UNCHANGED would not); ANYDEPTH: 16-bit stays 16-bit
-    image = cv2.imread(path, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)
+    try:
+        image = _imread_8bit(path)
+    except ImageConversionError as exc:
+        raise PerceptionError(f'{path}: {exc}') from None
     if image is None:
         raise PerceptionError(f'{path}: cannot decode the image (corrupt, or not a format '
                               'OpenCV reads)')
-    try:
-        return to_8bit(image)
-    except ImageConversionError as exc:
-        raise PerceptionError(f'{path}: {exc}') from None
+    return image
 
 
 def _overlay_path(pattern: str, image_path: str, count: int) -> pathlib.Path:
@@ -278,14 +288,13 @@ def read_images(paths: list[str], progress: bool) -> list[np.ndarray]:
         if not os.path.isfile(path):
             bad.append(f'{path} (no such file)')
             continue
-        image = cv2.imread(path, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)
+        try:
+            image = _imread_8bit(path)
+        except ImageConversionError as exc:
+            bad.append(f'{path} ({exc})')
+            continue
         if image is None:
             bad.append(f'{path} (not an image OpenCV reads)')
-        else:
-            try:
-                image = to_8bit(image)
-            except ImageConversionError as exc:
-                bad.append(f'{path} ({exc})')
         images.append(image)
     if bad:
         raise PerceptionError(f'cannot read {len(bad)} of {len(paths)} images: '
