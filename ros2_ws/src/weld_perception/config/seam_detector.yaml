@@ -19,6 +19,7 @@ seam_detector:
     net_check: true             # the network checks their line; prefers its own longer, stronger one
     net_thread: true            # with net_check: the network on a second thread beside them
     min_net_evidence: 0.6       # [1] a line of the network with a lower P(right) is not reported
+    net_rival_evidence: 0.4     # [1] nor any, when a second one has this P(right) (and half)
     boundary_search: true       # touching plates and fillet corners when nothing else is found
     min_boundary_evidence: 0.5  # [1] a boundary with a lower P(right) is not reported
     redetect_period: 300        # [frames] full search at least this often while tracking

@@ -119,6 +119,38 @@ def test_of_two_lines_of_the_network_the_likelier_is_reported_and_two_likely_one
     assert weak.reason.startswith('lines of the seam network: 2 found')
 
 
+def test_a_rival_line_below_min_net_evidence_but_at_net_rival_evidence_leaves_no_seam():
+    image = np.zeros((240, 320), np.uint8)
+    net = MapNet(_ridge_map(lines=_TWO), 1.0)
+    # the stronger ridge at P(right) ~0.7, the weaker at ~0.45: only the first could be
+    # reported (min_net_evidence 0.6), but the second is likely enough that which of the
+    # two is the joint is not known (net_rival_evidence 0.4)
+    close = EvidenceModel(features=('n_rival',), mean=(0.0,), scale=(1.0,), weights=(-3.0,),
+                          bias=3.4)
+    found, _ = _find_seams(image, net, DetectorConfig())
+    p_best, p_rival = sorted((close.probability(f) for _, f in found), reverse=True)
+    assert 0.4 <= p_rival < 0.6 <= p_best
+    refused = SeamDetector(net=net, net_evidence=close)._learned(image)
+    assert not refused.found
+    assert f'and {p_rival:.2f}: at least net_rival_evidence 0.4 and half the first\'s): which ' \
+        'one is the joint is not known' in refused.reason
+    alone = SeamDetector(DetectorConfig(net_rival_evidence=0.6), net=net,
+                         net_evidence=close)._learned(image)
+    assert alone.found and alone.confidence == pytest.approx(p_best)
+    assert line_match(alone.endpoints_px, [20.0, 40.0, 300.0, 200.0], (320, 240)).ok
+    # a rival needs half the first's P(right) too: 0.42 beside 0.95 is none
+    n_best, n_rival = sorted(f['n_rival'] for _, f in found)
+
+    def logit(p):
+        return math.log(p / (1 - p))
+    w = (logit(0.42) - logit(0.95)) / (n_rival - n_best)
+    clear = EvidenceModel(features=('n_rival',), mean=(n_best,), scale=(1.0,), weights=(w,),
+                          bias=logit(0.95))
+    kept = SeamDetector(net=net, net_evidence=clear)._learned(image)
+    assert kept.found and kept.confidence == pytest.approx(0.95)
+    assert line_match(kept.endpoints_px, [20.0, 40.0, 300.0, 200.0], (320, 240)).ok
+
+
 def test_a_short_ridge_is_no_joint():
     prob = _ridge_map(lines=(((100.0, 100.0), (140.0, 110.0), 0.95),))
     found, reason = _find_seams(np.zeros((240, 320), np.uint8), MapNet(prob, 1.0),

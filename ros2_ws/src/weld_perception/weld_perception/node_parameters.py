@@ -25,7 +25,7 @@ _FILTER = {name: p.default for name, p in
 DETECTOR_FIELDS = ('polarity', 'max_gap_px', 'min_length_frac', 'min_contrast',
                    'coarse_contrast', 'station_step_px', 'coarse_size', 'min_evidence',
                    'net_search', 'net_check', 'net_thread', 'min_net_evidence',
-                   'boundary_search', 'min_boundary_evidence')
+                   'net_rival_evidence', 'boundary_search', 'min_boundary_evidence')
 
 #: seam_detector parameter -> TrackerConfig field (seam tracking during the weld); the
 #: tracker's polarity and max_gap_px are the detector's parameters of those names.
@@ -104,6 +104,10 @@ SEAM_DETECTOR = ParameterTable('seam_detector', [
     double('min_net_evidence', _DETECTOR['min_net_evidence'], '1', 0.0, 1.0,
            "a line of the seam network whose P(right) (its evidence model in "
            "config/confidence_map.yaml) is lower is not reported"),
+    double('net_rival_evidence', _DETECTOR['net_rival_evidence'], '1', 0.0, 1.0,
+           'nor is any line of the seam network when a second distinct one has at least this '
+           "P(right) and half the first's: two lines each look like the joint (a fillet's "
+           "corner and its upright plate's top edge), which one is, is not known"),
     boolean('boundary_search', _DETECTOR['boundary_search'],
             'when the gap and line searches find nothing: look for touching plates and fillet '
             'corners (a straight sharp step between two surfaces; about 90 ms more per '

@@ -17,13 +17,15 @@ Pure module (OpenCV and numpy, no rclpy); the node, the CLI and the benchmark ca
   run by cv2.dnn) of where the joint passes, and its straight ridge, checked against the image
   (``net_search.refine``: the image's own step or line there) and against a line drawn on one
   plate; reported when its P(right) under its own evidence model is at least
-  ``min_net_evidence``. Used when neither search above gives a seam the evidence model
-  accepts: touching plates, fillet corners, gaps blurred below a pixel. The same map (the
-  network runs once a search) checks the answer of the searches above (``net_check``): a
-  straight line it marks no ridge along is not taken; where it marks another line longer and
-  more strongly (the gap or line search took a plate's outer edge against the table or a
-  fillet's upright plate top edge for the joint), that line is reported instead when its
-  P(right) is at least ``min_net_evidence``, and no seam when it is not.
+  ``min_net_evidence`` and no other of its lines is a rival (``net_rival_evidence``: which of
+  two likely lines is the joint is not known). Used when neither search above gives a seam the
+  evidence model accepts: touching plates, fillet corners, gaps blurred below a pixel. The
+  same map (the network runs once a search) checks the answer of the searches above
+  (``net_check``): a straight line it marks no ridge along is not taken; where it marks
+  another line longer and more strongly (the gap or line search took a plate's outer edge
+  against the table or a fillet's upright plate top edge for the joint), that line is
+  reported instead when its P(right) is at least ``min_net_evidence``, and no seam when it is
+  not.
 - ``boundary_search``: touching plates and fillet corners, where the joint is no dark line but
   a straight sharp step of brightness between two surfaces. Used when none of the searches
   above gives a seam; of its candidates the one with the highest P(right)
@@ -54,6 +56,10 @@ from weld_perception.seam_profiles import (ProfileMeasure, extend_joint, fit_lin
                                            longest_run, reject_outliers, stations_along)
 from weld_perception.seam_result import (JOINT_UNKNOWN, SeamResult, classify_orientation,
                                          no_seam, order_start_to_end, rescaled)
+
+# a second candidate is a rival of the first only with at least this share of its P(right)
+# too (a line at 0.41 beside a clear joint at 0.95 is none)
+_RIVAL_SHARE = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,6 +110,9 @@ class DetectorConfig:
     # line searches when net_check needs its map anyway (net_search.MapOnThread: the same map)
     net_min_p: float = 0.5            # [0..1] a map pixel with this P(joint) is on the seam
     min_net_evidence: float = 0.6     # [0..1] a ridge with a lower P(right) is not reported
+    net_rival_evidence: float = 0.4   # [0..1] nor any, when a second distinct ridge's P(right)
+    # is at least this (and half the first's): two lines each look like the joint (a fillet's
+    # corner and its upright plate's top edge), which one is, is not known
 
 
 class SeamDetector:
@@ -220,13 +229,14 @@ class SeamDetector:
     def _learned(self, image: np.ndarray, the_map: net_search.NetMap | None = None
                  ) -> SeamResult:
         """Of the seam network's lines, the one with the highest P(right), when that is at
-        least min_net_evidence and no other of them reaches it too; the_map: the network's
-        map of the image when the search has it already (the network runs once a search)."""
+        least min_net_evidence and no other of them is its rival (P(right) at least
+        net_rival_evidence and half its own); the_map: the network's map of the image when the
+        search has it already (the network runs once a search)."""
         if the_map is None:
             the_map = net_search.net_map(image, self.net, self.config)
         found, reason = net_search.candidates(image, the_map, self.config)
-        return self._most_likely(found, self.net_evidence, self.config.min_net_evidence,
-                                 'min_net_evidence', 'lines of the seam network', reason)
+        return self._most_likely(found, self.net_evidence, 'min_net_evidence',
+                                 'net_rival_evidence', 'lines of the seam network', reason)
 
     def _checked(self, result: SeamResult, checked: net_search.Check) -> SeamResult:
         """The gap or line search's answer, weighed against the line the seam network
@@ -273,31 +283,31 @@ class SeamDetector:
         """The boundary with the highest P(right), when that is at least
         min_boundary_evidence and no other distinct boundary's is."""
         found, reason = self._boundary_candidates(image)
-        return self._most_likely(found, self.boundary_evidence,
-                                 self.config.min_boundary_evidence, 'min_boundary_evidence',
-                                 'straight boundaries between surfaces', reason)
+        return self._most_likely(found, self.boundary_evidence, 'min_boundary_evidence',
+                                 'min_boundary_evidence', 'straight boundaries between surfaces',
+                                 reason)
 
     def _most_likely(self, found: list[tuple[SeamResult, dict]], model: EvidenceModel,
-                     threshold: float, threshold_name: str, what: str, reason: str
-                     ) -> SeamResult:
+                     least: str, rival: str, what: str, reason: str) -> SeamResult:
         """Of a search's candidates (each with its evidence), the one with the highest P(right)
-        under model, when that is at least threshold and no other's is: only one of them can
-        be the joint (a fillet's corner and its upright plate's top edge look alike, as do a
-        joint and a plate's outer edge), which one is not known, and a wrong one is welded
-        bare plate."""
+        under model, when that is at least the config's ``least`` and no other's reaches its
+        ``rival`` and half the first's (names of DetectorConfig fields): only one can be the
+        joint (a fillet's corner and its upright plate's top edge look alike, as do a joint and
+        a plate's outer edge), which one is not known, and a wrong one is welded bare plate."""
         if not found:
             return no_seam(reason, self.name)
+        threshold, rival_p = getattr(self.config, least), getattr(self.config, rival)
         scored = sorted(((model.probability(ev), r) for r, ev in found), key=lambda s: -s[0])
         p, best = scored[0]
-        if len(scored) > 1 and scored[1][0] >= threshold:
-            return no_seam(f'two distinct {what} each look like a joint (P(right) '
-                           f'{p:.2f} and {scored[1][0]:.2f} >= {threshold_name} {threshold}): '
-                           'which one is the joint is not known', self.name)
         if p < threshold:
             return no_seam(f'{what}: {len(found)} found, but the evidence that one is a '
-                           f'joint is weak: best P(right) {p:.2f} < {threshold_name} '
-                           f'{threshold} (a plate edge against the table or a shading boundary '
-                           'looks so)', self.name)
+                           f'joint is weak: best P(right) {p:.2f} < {least} {threshold} (a '
+                           'plate edge against the table or a shading boundary looks so)',
+                           self.name)
+        if len(scored) > 1 and scored[1][0] >= max(rival_p, _RIVAL_SHARE * p):
+            return no_seam(f'two distinct {what} each look like a joint (P(right) {p:.2f}, '
+                           f'and {scored[1][0]:.2f}: at least {rival} {rival_p} and half the '
+                           'first\'s): which one is the joint is not known', self.name)
         return dataclasses.replace(best, confidence=p)
 
     def _verified(self, image: np.ndarray, result: SeamResult) -> SeamResult:
