@@ -17,7 +17,9 @@ detectors are scored on the labelled real photographs in ../shared/real_seams be
 repository when it is there (real_* and paper_real_* keys; "real_set": "absent" otherwise;
 real_changed_* for the same photos changed as another camera, lens or lamp would change them),
 and on the seeded hard set of weld_sim.hard_scenes (hard_* and paper_hard_* keys, a reliability
-table of the confidence; --hard-seams 0 --hard-negatives 0 skips it). Photos and the hard set
+table of the confidence; --hard-seams 0 --hard-negatives 0 skips it; --hard-seed 13, or any
+seed but the fitting and training scenes', scores a set of the same mix that no choice of ours
+was made on, where seed 12's has guided many). Photos and the hard set
 are scored by seam_metrics.line_match, the rule of ../shared/real_seams/score.py
 (hard_net_found and hard_net_right count the answers of the seam network's search). The last
 line is one JSON object.
@@ -60,6 +62,7 @@ BOUNDARY_L2 = 3.0   # L2 penalty of the boundary model's fit (few right candidat
 NET_L2 = 1.0        # L2 penalty of the net search model's fit
 FIT_SEED = 1013     # the scenes every evidence model is fitted on (the hard set: 12, the
 FIT_SEAMS, FIT_NEGATIVES = 800, 160  # network's training scenes: 1012)
+NET_TRAIN_SEED = 1012  # training/seam_net_data.TRAIN_SEED
 FIT_WIDE_SEED, FIT_WIDE_GAPS = 1015, 120  # and butt joints with wide gaps (wide_gap_set)
 MAP_COMMENT = ('written by tools/env.sh python bench/perception.py --fit-confidence (or '
                '--fit-boundary: the boundary model only); refit after a detector change')
@@ -362,8 +365,8 @@ def write_overlay(folder: pathlib.Path, name: str, image: np.ndarray, truth, res
 
 
 def hard_scores(detector, paper, n_seams: int, n_negatives: int,
-                cache: str = '', overlays: str = '', rows_file: str = ''
-                ) -> tuple[dict, list[str]]:
+                cache: str = '', overlays: str = '', rows_file: str = '',
+                seed: int = HARD_SEED) -> tuple[dict, list[str]]:
     """Both detectors, cold (one full search per image, as on a first frame), on the seeded
     hard set (weld_sim.hard_scenes: photo-like seams and negatives, 640x480 to 4K), scored by
     seam_metrics.detection_correct (the rule of ../shared/real_seams/score.py). Returns the
@@ -376,10 +379,11 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
     (hard_set_files.cached_render: the same bytes, keyed by the rendering code). With overlays,
     a PNG of each wrong answer (a false or wrong seam, a missed one) is written there; with
     rows_file, one JSON row per image (index, kind, size, found, right, confidence, detector,
-    reason, ms) for analysis."""
+    reason, ms) for analysis. seed: the set's (HARD_SEED, the one the goals are stated on; any
+    other gives a set of the same mix that no choice was made on)."""
     from weld_sim import hard_scenes as hs
     from weld_sim import hard_set_files as hf
-    specs = hs.hard_set(n_seams, n_negatives)
+    specs = hs.hard_set(n_seams, n_negatives, seed=seed)
     rows = []
     folder = pathlib.Path(overlays) if overlays else None
     if folder is not None:
@@ -421,6 +425,7 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
         if sub:
             by_kind[kind] = round(float(np.mean([r['ok'] for r in sub])), 3)
     out = {
+        'hard_seed': seed,
         'hard_images': len(rows), 'hard_seams': len(seams), 'hard_negatives': len(negatives),
         'hard_detection_rate': round(float(np.mean([r['ok'] for r in seams])), 4)
         if seams else None,
@@ -450,7 +455,7 @@ def hard_scores(detector, paper, n_seams: int, n_negatives: int,
         out[f'hard_detection_rate_{name}_half'] = round(float(np.mean(
             [r['ok'] for r in half_seams])), 4) if half_seams else None
         out[f'hard_false_seams_{name}_half'] = sum(r['found'] for r in half_neg)
-    out.update(confidence_map_scores(found, len(specs)))
+    out.update(confidence_map_scores(found, len(specs), seed))
     return out, lines
 
 
@@ -594,7 +599,7 @@ def fit_confidence(cache: str, path: pathlib.Path, l2: float = 1.0):
     return model, boundary, net
 
 
-def confidence_map_scores(found: list[dict], n_images: int) -> dict:
+def confidence_map_scores(found: list[dict], n_images: int, seed: int = HARD_SEED) -> dict:
     """Precision at 0.5 of the detector's confidence on each half of the hard set (even
     indices "train", odd "eval"; the evidence models saw neither: fit_frames), and whether a
     map of the confidence fitted on hard-set answers would help: an isotonic map fitted on the
@@ -610,7 +615,7 @@ def confidence_map_scores(found: list[dict], n_images: int) -> dict:
         halves[f'confidence_found_at_0_5_{name}_half'] = int(np.sum(c >= 0.5))
     try:
         cmap = fit_isotonic([r['confidence'] for r in train], [r['ok'] for r in train],
-                            f'hard set seed {HARD_SEED}, even indices of {n_images} '
+                            f'hard set seed {seed}, even indices of {n_images} '
                             f'images: {len(train)} found answers')
     except ConfidenceMapError as exc:
         return {'confidence_map': f'not fitted: {exc}', **halves}
@@ -645,6 +650,11 @@ def main() -> None:
                              '--hard-negatives 0 skips it)')
     parser.add_argument('--hard-negatives', type=int, default=40,
                         help='scenes without a seam from the hard set')
+    parser.add_argument('--hard-seed', type=int, default=HARD_SEED,
+                        help=f'seed of the hard set ({HARD_SEED}: the set the goals are stated '
+                             f'on; another, e.g. 13: a set of the same mix that no choice was '
+                             f'made on; not {FIT_SEED} or {NET_TRAIN_SEED}, the fitting and '
+                             'training scenes)')
     parser.add_argument('--hard-cache', default=str(pathlib.Path(__file__).resolve().parent.parent
                                                     / 'out' / 'hardset-cache'),
                         help='folder that keeps the rendered hard set between runs (keyed by '
@@ -667,6 +677,10 @@ def main() -> None:
                              'the rest of confidence_map.yaml, then score with it (after '
                              'training the network: training/README.md)')
     args = parser.parse_args()
+    if args.hard_seed in (FIT_SEED, NET_TRAIN_SEED):
+        parser.error(f'--hard-seed {args.hard_seed}: the scenes the evidence models are fitted '
+                     f'on ({FIT_SEED}) or the network is trained on ({NET_TRAIN_SEED}) are not '
+                     'held out; take another seed')
     node_threads = cv2.getNumThreads()     # the node leaves OpenCV at its default
     cv2.setNumThreads(1)
     camera = load_camera_model()
@@ -737,7 +751,7 @@ def main() -> None:
               f'  {"flash " if r["flash"] else ""}{r["reason"]}')
     hard, hard_lines = ({}, []) if args.hard_seams + args.hard_negatives == 0 else \
         hard_scores(detector, paper, args.hard_seams, args.hard_negatives, args.hard_cache,
-                    args.hard_overlays, args.hard_rows)
+                    args.hard_overlays, args.hard_rows, args.hard_seed)
     photos = real_photos(pathlib.Path(args.real))
     changed, changed_lines = real_change_scores(photos, detector, paper) \
         if args.real and args.real_changes else ({}, [])
