@@ -599,7 +599,7 @@ def fit_confidence(cache: str, path: pathlib.Path, l2: float = 1.0):
     return model, boundary, net
 
 
-def confidence_map_scores(found: list[dict], n_images: int, seed: int = HARD_SEED) -> dict:
+def confidence_map_scores(found: list[dict], n_images: int, seed: int) -> dict:
     """Precision at 0.5 of the detector's confidence on each half of the hard set (even
     indices "train", odd "eval"; the evidence models saw neither: fit_frames), and whether a
     map of the confidence fitted on hard-set answers would help: an isotonic map fitted on the
